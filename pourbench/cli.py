@@ -1,0 +1,104 @@
+"""The ``pourbench`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _load_dataset(path, seed=0):
+    from .data import load, synthetic_dataset
+
+    return synthetic_dataset(seed=seed) if path is None else load(path)
+
+
+def _cmd_data_generate(args):
+    from .data import save, simulate_lab, write_raw_dir
+
+    ds, raws = simulate_lab(n_trials=args.n_trials, seed=args.seed, keep_raw=args.raw)
+    out = save(ds, args.out)
+    print(f"wrote {out} ({len(ds)} trials)")
+    if args.raw:
+        raw_dir = Path(args.raw_out or Path(out).with_suffix("").as_posix() + "_raw")
+        write_raw_dir(raws, raw_dir)
+        print(f"wrote raw streams to {raw_dir}/")
+    return 0
+
+
+def _cmd_data_describe(args):
+    from .data._card import card_stats, format_card, plot_card
+
+    ds = _load_dataset(args.path, args.seed)
+    stats, seconds, peak = card_stats(ds)
+    print(format_card(ds, stats))
+    png = Path(args.plot)
+    plot_card(ds, seconds, peak, png)
+    print(f"\nplot: {png}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(stats, indent=2, default=str))
+    return 0
+
+
+def _cmd_data_ingest(args):
+    from .data import ingest_dir, save
+
+    ds = ingest_dir(args.raw_dir)
+    out = save(ds, args.out)
+    print(f"ingested {len(ds)} trials from {args.raw_dir} into {out}")
+    return 0
+
+
+def _cmd_methods(args):
+    from .methods import registry_report
+
+    print(registry_report())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pourbench", description="Benchmark of pouring trajectory generators.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    data = sub.add_parser("data", help="generate, describe or ingest datasets").add_subparsers(dest="data_cmd", required=True)
+    g = data.add_parser("generate", help="run the synthetic lab")
+    g.add_argument("--out", required=True, help="output .npz")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--n-trials", type=int, default=1138)
+    g.add_argument("--raw", action="store_true", help="also write the raw sensor streams (CSV)")
+    g.add_argument("--raw-out", help="directory for the raw streams (default: OUT_raw/)")
+    g.set_defaults(func=_cmd_data_generate)
+    d = data.add_parser("describe", help="print the dataset card")
+    d.add_argument("path", nargs="?", help="dataset (.npz, .npy, CSV dir or raw dir); default: synthetic")
+    d.add_argument("--seed", type=int, default=0, help="seed of the synthetic dataset")
+    d.add_argument("--plot", default="results/dataset_card.png")
+    d.add_argument("--json", help="also write the statistics as JSON")
+    d.set_defaults(func=_cmd_data_describe)
+    i = data.add_parser("ingest", help="turn raw lab streams into a dataset")
+    i.add_argument("raw_dir")
+    i.add_argument("--out", required=True)
+    i.set_defaults(func=_cmd_data_ingest)
+
+    m = sub.add_parser("methods", help="list available methods")
+    m.set_defaults(func=_cmd_methods)
+
+    from .eval._cli import add_eval_commands
+
+    add_eval_commands(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from .data import PourDataError
+
+    try:
+        return int(args.func(args) or 0)
+    except PourDataError as exc:
+        print(f"pourbench: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

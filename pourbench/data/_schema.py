@@ -1,0 +1,181 @@
+"""The data model: :class:`PourDataset`, a batch of variable-length pouring trials."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+DT = 1.0 / 60.0
+CONTEXT_FIELDS = ("f_init", "f_empty", "f_final", "d_cup", "h_cup", "d_ctn", "h_ctn", "rho")
+FEATURES = ("theta", "force") + CONTEXT_FIELDS  # the paper's a_t, in order
+IDENTITY_FIELDS = ("subject", "cup", "container", "material")
+
+
+class PourDataError(ValueError):
+    """Bad input data: the message names the file, the trial and the field."""
+
+    def __init__(self, problem: str, *, file=None, trial=None, field=None):
+        where = []
+        if file is not None:
+            where.append(f"file {file}")
+        if trial is not None:
+            where.append(f"trial {trial}")
+        if field is not None:
+            where.append(f"field {field!r}")
+        self.file, self.trial, self.field = file, trial, field
+        super().__init__((", ".join(where) + ": " if where else "") + problem)
+
+
+@dataclass(eq=False)
+class PourDataset:
+    """Variable-length pouring trials.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n, T_max)
+        Cup rotation (deg); entries past ``lengths[i]`` are padding (zero).
+    force : ndarray, shape (n, T_max)
+        Sensed force magnitude (lbf), padded likewise.
+    lengths : ndarray of int, shape (n,)
+    context : ndarray, shape (n, 8)
+        Static features ``f_init, f_empty, f_final, d_cup, h_cup, d_ctn, h_ctn, rho``.
+    meta : pandas.DataFrame, n rows
+        ``trial_id, subject, cup, container, material`` and, for synthetic data, the
+        ground truth (volumes in mL, the cup's geometry, the container's capacity).
+    dt : float
+        Sampling interval (s).
+    """
+
+    theta: np.ndarray
+    force: np.ndarray
+    lengths: np.ndarray
+    context: np.ndarray
+    meta: pd.DataFrame
+    dt: float = DT
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        self.theta = np.asarray(self.theta, dtype=float)
+        self.force = np.asarray(self.force, dtype=float)
+        self.lengths = np.asarray(self.lengths, dtype=np.int64)
+        self.context = np.asarray(self.context, dtype=float)
+        self.meta = self.meta.reset_index(drop=True)
+        validate(self)
+
+    # -- basic views -------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.lengths.size
+
+    @property
+    def t_max(self) -> int:
+        return self.theta.shape[1]
+
+    @property
+    def trial_ids(self) -> list[str]:
+        return [str(t) for t in self.meta["trial_id"]]
+
+    def theta_list(self) -> list[np.ndarray]:
+        return [self.theta[i, :n].copy() for i, n in enumerate(self.lengths)]
+
+    def force_list(self) -> list[np.ndarray]:
+        return [self.force[i, :n].copy() for i, n in enumerate(self.lengths)]
+
+    def subset(self, index) -> "PourDataset":
+        """Trials selected by a boolean mask or integer index (copies; T_max shrinks)."""
+        idx = np.asarray(index)
+        if idx.dtype == bool:
+            idx = np.flatnonzero(idx)
+        lengths = self.lengths[idx]
+        t = int(lengths.max()) if lengths.size else 1
+        return PourDataset(self.theta[idx, :t].copy(), self.force[idx, :t].copy(), lengths.copy(),
+                           self.context[idx].copy(), self.meta.iloc[idx].copy(), self.dt, self.source)
+
+    def padded(self, which: str = "theta", mode: str = "zero") -> np.ndarray:
+        """A copy of ``theta`` or ``force`` padded with zeros or with each trial's last value."""
+        arr = getattr(self, which).copy()
+        return pad(arr, self.lengths, mode)
+
+    def as_array(self, mode: str = "zero") -> np.ndarray:
+        """The paper's layout: shape ``(n, T_max, 10)``, features in :data:`FEATURES` order."""
+        n, t = self.theta.shape
+        out = np.empty((n, t, 10))
+        out[:, :, 0] = self.padded("theta", mode)
+        out[:, :, 1] = self.padded("force", mode)
+        out[:, :, 2:] = self.context[:, None, :]
+        if mode == "zero":
+            mask = np.arange(t)[None, :] >= self.lengths[:, None]
+            out[mask] = 0.0
+        return out
+
+    def content_hash(self) -> str:
+        """A short hash of the arrays and identities (stable across processes)."""
+        h = hashlib.sha256()
+        for a in (self.theta, self.force, self.lengths, self.context):
+            h.update(np.ascontiguousarray(a).tobytes())
+        for col in ("trial_id",) + IDENTITY_FIELDS:
+            h.update("\x1f".join(map(str, self.meta[col])).encode())
+        return h.hexdigest()[:16]
+
+    def __repr__(self) -> str:
+        return (f"PourDataset(n={len(self)}, T_max={self.t_max}, dt={self.dt:.4g}, "
+                f"source={self.source!r})")
+
+
+def pad(arr: np.ndarray, lengths: np.ndarray, mode: str) -> np.ndarray:
+    """A copy of ``arr`` with each row past ``lengths[i]`` set to zero or to its last value."""
+    arr = np.array(arr, dtype=float, copy=True)
+    t = arr.shape[1]
+    mask = np.arange(t)[None, :] >= lengths[:, None]
+    if mode == "zero":
+        arr[mask] = 0.0
+    elif mode == "last":
+        last = arr[np.arange(arr.shape[0]), np.maximum(lengths - 1, 0)]
+        arr = np.where(mask, last[:, None], arr)
+    else:
+        raise ValueError(f"padding mode must be 'zero' or 'last', not {mode!r}")
+    return arr
+
+
+def validate(ds: PourDataset, file=None) -> None:
+    """Raise :class:`PourDataError` for the first inconsistency found."""
+    file = file if file is not None else ds.source
+    n = ds.lengths.size
+    if ds.theta.ndim != 2 or ds.force.shape != ds.theta.shape or ds.theta.shape[0] != n:
+        raise PourDataError(f"theta {ds.theta.shape} and force {ds.force.shape} must both be "
+                            f"(n, T_max) with n = {n} lengths", file=file, field="theta")
+    if ds.context.shape != (n, len(CONTEXT_FIELDS)):
+        raise PourDataError(f"context must have shape ({n}, 8), got {ds.context.shape}",
+                            file=file, field="context")
+    if len(ds.meta) != n:
+        raise PourDataError(f"meta has {len(ds.meta)} rows for {n} trials", file=file, field="meta")
+    for col in ("trial_id",) + IDENTITY_FIELDS:
+        if col not in ds.meta.columns:
+            raise PourDataError("missing metadata column", file=file, field=col)
+    ids = ds.meta["trial_id"].astype(str)
+    if ids.duplicated().any():
+        raise PourDataError("duplicate trial id", file=file, trial=ids[ids.duplicated()].iloc[0],
+                            field="trial_id")
+    for i in range(n):
+        L = int(ds.lengths[i])
+        if L <= 0:
+            raise PourDataError(f"length must be positive, got {L}", file=file, trial=ids[i], field="length")
+        if L > ds.theta.shape[1]:
+            raise PourDataError(f"length {L} exceeds the array's {ds.theta.shape[1]} steps",
+                                file=file, trial=ids[i], field="length")
+    for name, arr in (("theta", ds.theta), ("force", ds.force)):
+        valid = np.arange(arr.shape[1])[None, :] < ds.lengths[:, None]
+        bad = valid & ~np.isfinite(arr)
+        if bad.any():
+            i, t = np.argwhere(bad)[0]
+            raise PourDataError(f"non-finite value {arr[i, t]} at step {t}", file=file,
+                                trial=ids[i], field=name)
+    bad = ~np.isfinite(ds.context)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise PourDataError(f"non-finite value {ds.context[i, j]}", file=file, trial=ids[i],
+                            field=CONTEXT_FIELDS[j])
+    if not (np.isfinite(ds.dt) and ds.dt > 0):
+        raise PourDataError(f"dt must be positive, got {ds.dt}", file=file, field="dt")

@@ -1,0 +1,5 @@
+"""Trajectory generators."""
+
+
+def registry_report() -> str:
+    return "no methods yet"

@@ -1,0 +1,20 @@
+import numpy as np
+import pytest
+
+from pourbench.data import simulate_lab, synthetic_dataset
+
+
+@pytest.fixture(scope="session")
+def default_dataset():
+    return synthetic_dataset(seed=0)
+
+
+@pytest.fixture(scope="session")
+def small_lab():
+    """A small synthetic dataset with its raw streams (every combination once over 180)."""
+    return simulate_lab(n_trials=180, seed=3, keep_raw=True)
+
+
+@pytest.fixture(scope="session")
+def small_dataset(small_lab):
+    return small_lab[0]
