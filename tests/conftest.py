@@ -18,3 +18,11 @@ def small_lab():
 @pytest.fixture(scope="session")
 def small_dataset(small_lab):
     return small_lab[0]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _single_torch_thread():
+    # two cores: torch's own thread pool fights pytest-spawned work and the harness' workers
+    import torch
+
+    torch.set_num_threads(1)

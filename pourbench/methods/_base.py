@@ -1,0 +1,148 @@
+"""The common interface of trajectory generators."""
+
+from __future__ import annotations
+
+import inspect
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._utils import atomic_path
+
+
+class NotFittedError(RuntimeError):
+    """A generator was used before ``fit``."""
+
+
+@dataclass(frozen=True)
+class Contexts:
+    """What a generator knows about each rollout of a batch.
+
+    Attributes
+    ----------
+    z : ndarray, shape (n, 8)  static features (f_init, f_empty, f_final, d_cup, h_cup, d_ctn, h_ctn, rho)
+    theta_1 : ndarray, shape (n,)  initial rotation (deg)
+    f_1 : ndarray, shape (n,)  initial sensed force (lbf)
+    t_max : int  the most steps a rollout may take
+    dt : float  step (s)
+    """
+
+    z: np.ndarray
+    theta_1: np.ndarray
+    f_1: np.ndarray
+    t_max: int = 900
+    dt: float = 1 / 60
+
+    @property
+    def n(self) -> int:
+        return self.z.shape[0]
+
+
+class TrajectoryGenerator:
+    """Base class of every method: a batched closed-loop policy.
+
+    Subclasses set ``name`` and ``uses_force_feedback``, take their hyperparameters as
+    keyword arguments of ``__init__`` (stored under the same names), and implement
+    ``fit``, ``reset`` and ``step``.  Learned state ends in ``_``.
+
+    ``step(theta_t, f_t)`` returns ``(omega_t, stop_t)`` with shapes ``(n,)``:
+    the next rotation is ``theta_t + omega_t`` and ``stop_t`` says the movement ends
+    after that step (the paper's Alg. 2).
+    """
+
+    name: str = "base"
+    uses_force_feedback: bool = False
+    closed_loop: bool = True
+
+    # -- parameters, sklearn style ---------------------------------------------------
+    @classmethod
+    def _param_names(cls):
+        sig = inspect.signature(cls.__init__)
+        return [name for name, p in sig.parameters.items()
+                if name != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+    def get_params(self) -> dict:
+        return {k: getattr(self, k) for k in self._param_names()}
+
+    def config(self) -> dict:
+        """JSON-able identity of the method (its class and parameters)."""
+        return {"method": self.name, "class": f"{type(self).__module__}.{type(self).__qualname__}",
+                "params": json.loads(json.dumps(self.get_params(), default=str))}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # -- the protocol -------------------------------------------------------------------
+    def fit(self, train, seed: int = 0) -> "TrajectoryGenerator":  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reset(self, contexts: Contexts) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def step(self, theta_t: np.ndarray, f_t: np.ndarray):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _check_fitted(self):
+        if not getattr(self, "fitted_", False):
+            raise NotFittedError(f"{type(self).__name__} is not fitted yet; call fit(train) first")
+
+    # -- persistence -----------------------------------------------------------------------
+    def save(self, directory) -> Path:
+        """Write the fitted method to ``directory`` (``model.joblib`` + ``config.json``)."""
+        import joblib
+
+        self._check_fitted()
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        with atomic_path(d / "model.joblib") as tmp:
+            joblib.dump(self, tmp)
+        with atomic_path(d / "config.json") as tmp:
+            tmp.write_text(json.dumps(self.config(), indent=2))
+        return d
+
+    @classmethod
+    def load(cls, directory) -> "TrajectoryGenerator":
+        import joblib
+
+        obj = joblib.load(Path(directory) / "model.joblib")
+        if not isinstance(obj, cls):
+            raise TypeError(f"{directory} holds a {type(obj).__name__}, not a {cls.__name__}")
+        return obj
+
+
+class OpenLoopGenerator(TrajectoryGenerator):
+    """A method that plans each whole trajectory in ``reset`` and plays it back.
+
+    Subclasses implement ``plan(contexts) -> list of n arrays`` (each starting anywhere;
+    it is shifted to start at ``theta_1``).
+    """
+
+    closed_loop = False
+
+    def plan(self, contexts: Contexts) -> list[np.ndarray]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reset(self, contexts: Contexts) -> None:
+        self._check_fitted()
+        plans = self.plan(contexts)
+        n = contexts.n
+        lengths = np.array([max(2, min(len(p), contexts.t_max)) for p in plans])
+        T = int(lengths.max())
+        table = np.empty((n, T))
+        for i, p in enumerate(plans):
+            p = np.asarray(p, float)[: lengths[i]]
+            p = p - p[0] + contexts.theta_1[i]
+            table[i, : p.size] = p
+            table[i, p.size:] = p[-1]
+        self._plan, self._plan_len, self._t = table, lengths, 0
+
+    def step(self, theta_t, f_t):
+        t = self._t
+        nxt = self._plan[:, min(t + 1, self._plan.shape[1] - 1)]
+        omega = nxt - np.asarray(theta_t, float)
+        stop = t + 2 >= self._plan_len
+        self._t += 1
+        return omega, stop

@@ -1,0 +1,116 @@
+"""Method registry: built-ins by name, third-party methods by entry point.
+
+Plugins declare ``[project.entry-points."pourbench.methods"] name = "pkg.module:Class"``.
+Everything is imported lazily, only for the names asked for.  A plugin that fails to
+import is reported with its distribution, version and error; a plugin may not take the
+name of a built-in.
+"""
+
+from __future__ import annotations
+
+import importlib
+import traceback
+from dataclasses import dataclass
+from importlib import metadata
+
+ENTRY_POINT_GROUP = "pourbench.methods"
+
+BUILTINS = {
+    "lstm": "pourbench.methods._lstm:LSTMGenerator",
+    "dmp": "pourbench.methods._pouring:DMPGenerator",
+    "gmr": "pourbench.methods._pouring:GMRGenerator",
+    "gmr-ds": "pourbench.methods._pouring:GMRDynamicGenerator",
+    "fpca": "pourbench.methods._pouring:FPCAGenerator",
+    "knn": "pourbench.methods._pouring:KNNGenerator",
+    "mean": "pourbench.methods._pouring:MeanGenerator",
+}
+
+
+@dataclass
+class MethodInfo:
+    name: str
+    target: str
+    origin: str  # "built-in" or "<distribution> <version>"
+    error: str | None = None
+    cls: type | None = None
+
+
+class UnknownMethodError(KeyError):
+    def __str__(self):
+        return str(self.args[0])
+
+
+def _plugin_entries():
+    infos = {}
+    problems = []
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(ep, "dist", None)
+        origin = f"{dist.name} {dist.version}" if dist is not None else "unknown distribution"
+        if ep.name in BUILTINS:
+            problems.append(MethodInfo(ep.name, ep.value, origin,
+                                       error=f"refused: the name {ep.name!r} belongs to a built-in method"))
+            continue
+        if ep.name in infos:
+            problems.append(MethodInfo(ep.name, ep.value, origin,
+                                       error=f"refused: {ep.name!r} is already provided by {infos[ep.name].origin}"))
+            continue
+        infos[ep.name] = MethodInfo(ep.name, ep.value, origin)
+    return infos, problems
+
+
+def _import(info: MethodInfo) -> MethodInfo:
+    if info.cls is None and info.error is None:
+        module, _, attr = info.target.partition(":")
+        try:
+            obj = importlib.import_module(module)
+            for part in attr.split("."):
+                obj = getattr(obj, part)
+            info.cls = obj
+        except Exception as exc:  # a broken plugin must not break the others
+            last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+            info.error = f"failed to import {info.target} from {info.origin}: {last}"
+    return info
+
+
+def method_infos(load: bool = False) -> list[MethodInfo]:
+    """Every known method (built-ins first), plus refused or broken plugins."""
+    plugins, problems = _plugin_entries()
+    infos = [MethodInfo(n, t, "built-in") for n, t in BUILTINS.items()] + list(plugins.values())
+    if load:
+        infos = [_import(i) for i in infos]
+    return infos + problems
+
+
+def available_methods() -> list[str]:
+    """Names of the built-in and plugin methods that can be asked for (not imported)."""
+    plugins, _ = _plugin_entries()
+    return list(BUILTINS) + sorted(plugins)
+
+
+def get_method_class(name: str) -> type:
+    if name in BUILTINS:
+        info = MethodInfo(name, BUILTINS[name], "built-in")
+    else:
+        plugins, problems = _plugin_entries()
+        if name not in plugins:
+            refused = [p.error for p in problems if p.name == name]
+            why = refused[0] if refused else f"unknown method {name!r}; available: {', '.join(available_methods())}"
+            raise UnknownMethodError(why)
+        info = plugins[name]
+    info = _import(info)
+    if info.error:
+        raise ImportError(info.error)
+    return info.cls
+
+
+def get_method(name: str, **params):
+    """An unfitted instance of method ``name`` with ``params``."""
+    return get_method_class(name)(**params)
+
+
+def registry_report() -> str:
+    lines = [f"{'method':12s} {'origin':28s} status"]
+    for info in method_infos(load=True):
+        status = "ok" if info.error is None else info.error
+        lines.append(f"{info.name:12s} {info.origin:28s} {status}")
+    return "\n".join(lines)

@@ -1,0 +1,130 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pourbench.data import simulate_lab
+from pourbench.methods import Contexts, available_methods, get_method, method_infos, rollout
+from pourbench.methods._lstm import LSTMGenerator, _make_net, train_network
+from pourbench.sim import PhysicsEnv
+from pourbench.testing import check_generator
+
+ROOT = Path(__file__).resolve().parents[1]
+PLUGIN = ROOT / "examples" / "pourbench-example-plugin"
+
+
+def test_registry_lists_builtins():
+    names = available_methods()
+    for n in ("lstm", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean"):
+        assert n in names
+    assert isinstance(get_method("lstm", preset="smoke"), LSTMGenerator)
+    with pytest.raises(KeyError, match="unknown method"):
+        get_method("nope")
+
+
+def test_check_generator_lstm():
+    report = check_generator(LSTMGenerator(preset="smoke", train_frc=False, progress=False))
+    assert report["n"] == 6
+
+
+def test_lstm_learns_to_pour_and_stop():
+    torch.set_num_threads(1)
+    ds = simulate_lab(60, seed=21)[0]
+    m = LSTMGenerator(epochs={"vel": 200, "stp": 100}, train_frc=False, progress=False).fit(ds, seed=0)
+    env = PhysicsEnv(ds)
+    r = rollout(m, env, ds.context, ds.theta[:, 0], t_max=int(ds.lengths.max() * 1.5))
+    err = np.abs(env.poured_ml - ds.meta.v_poured_ml) / ds.meta.v_poured_ml
+    assert r.stopped.mean() > 0.5
+    assert (err < 0.25).mean() > 0.5
+    assert m.training_errors_["stp_accuracy"] > 0.9
+
+
+def test_bucketed_training_equals_padded_full_batch():
+    torch.manual_seed(0)
+    n, T = 24, 50
+    lengths = np.random.default_rng(0).integers(5, T + 1, n)
+    x = torch.randn(n, T, 10)
+    y = torch.randn(n, T)
+    losses = []
+    for buckets in (1, 5):
+        torch.manual_seed(1)
+        net = _make_net(10, 1)
+        log = train_network(net, x, y, lengths, "regression", 3, seed=0, progress=False, buckets=buckets)
+        losses.append(log.loss)
+    np.testing.assert_allclose(losses[0], losses[1], rtol=1e-5)
+    # and the loss is the paper's: mean over trials of each trial's masked mean
+    torch.manual_seed(1)
+    net = _make_net(10, 1)
+    with torch.no_grad():
+        out = net(x)[..., 0]
+    ref = np.mean([((out[i, :L] - y[i, :L]) ** 2).mean().item() for i, L in enumerate(lengths)])
+    assert losses[0][0] == pytest.approx(ref, rel=1e-5)
+
+
+def test_learned_force_env_follows_the_data():
+    torch.set_num_threads(1)
+    ds = simulate_lab(40, seed=5)[0]
+    m = LSTMGenerator(epochs={"vel": 5, "stp": 5, "frc": 150}, progress=False).fit(ds)
+    env = m.force_env(ds.context)
+    f = np.empty_like(ds.theta)
+    f[:, 0] = env.reset(ds.theta[:, 0])
+    for t in range(1, ds.t_max):
+        f[:, t] = env.step(ds.theta[:, t])
+    valid = np.arange(ds.t_max)[None] < ds.lengths[:, None]
+    rmse = np.sqrt(np.mean((f - ds.force)[valid] ** 2))
+    spread = ds.force[valid].std()
+    assert rmse < 0.3 * spread
+
+
+def _install_plugin(target: Path):
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                    "--target", str(target), str(PLUGIN)], check=True)
+
+
+@pytest.fixture(scope="module")
+def plugin_path(tmp_path_factory):
+    target = tmp_path_factory.mktemp("plugin")
+    _install_plugin(target)
+    return target
+
+
+def test_example_plugin_through_entry_point(plugin_path):
+    env = dict(os.environ, PYTHONPATH=f"{plugin_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    out = subprocess.run([sys.executable, "-m", "pourbench.cli", "methods"], capture_output=True, text=True,
+                         env=env, check=True).stdout
+    line = [l for l in out.splitlines() if l.startswith("trapezoid")]
+    assert line and "pourbench-example-plugin 0.1.0" in line[0] and line[0].endswith("ok")
+
+
+def test_example_plugin_conforms(plugin_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(plugin_path))
+    from pourbench_example import TrapezoidGenerator
+
+    check_generator(TrapezoidGenerator())
+
+
+def _fake_plugin(tmp_path, name, target, module_src):
+    dist = tmp_path / f"fake_{name.replace('-', '_')}-1.2.3.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: fake-{name}\nVersion: 1.2.3\n")
+    (dist / "entry_points.txt").write_text(f"[pourbench.methods]\n{name} = {target}\n")
+    if module_src is not None:
+        (tmp_path / f"{target.split(':')[0]}.py").write_text(module_src)
+
+
+def test_broken_and_shadowing_plugins_are_reported(tmp_path, monkeypatch):
+    _fake_plugin(tmp_path, "broken", "broken_mod:Gen", "raise RuntimeError('boom at import')\n")
+    _fake_plugin(tmp_path, "dmp", "shadow_mod:Gen", "Gen = object\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    infos = {(i.name, i.origin): i for i in method_infos(load=True)}
+    broken = infos[("broken", "fake-broken 1.2.3")]
+    assert "boom at import" in broken.error and "fake-broken 1.2.3" in broken.error
+    shadow = infos[("dmp", "fake-dmp 1.2.3")]
+    assert "built-in" in shadow.error
+    assert infos[("dmp", "built-in")].error is None  # the built-in still works
+    with pytest.raises(ImportError, match="boom at import"):
+        get_method("broken")
