@@ -50,8 +50,8 @@ def test_no_flow_below_the_critical_angle():
         for th in np.linspace(0, crit + material_extra - 0.5, 400):
             advance(params, state, np.full(3, th), 1e-3)
         assert state.volume[i] == pytest.approx(200e3)
-        for _ in range(300):  # past the critical angle: it flows
-            advance(params, state, np.full(3, crit + material_extra + 5), 1e-3)
+        for _ in range(1500):  # past the critical angle it flows (ice: whole chunks)
+            advance(params, state, np.full(3, crit + material_extra + 8), 1e-3)
         assert state.volume[i] < 200e3 - 1e3
 
 
