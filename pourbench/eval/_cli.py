@@ -1,5 +1,77 @@
 """CLI commands of the evaluation side (``run``, ``figures``)."""
 
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def _csv(value):
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _cmd_run(args):
+    from ..data import SPLITS
+    from ._harness import DEFAULT_METHODS, run_benchmark
+
+    methods = _csv(args.methods) if args.methods else list(DEFAULT_METHODS)
+    splits = _csv(args.splits) if args.splits else list(SPLITS)
+    out = args.out or f"results/{args.name}"
+    if args.profile:
+        import cProfile
+        import pstats
+
+        prof = cProfile.Profile()
+        prof.enable()
+    report = run_benchmark(methods=methods, splits=splits, fold_mode=args.folds, seeds=args.seeds,
+                           preset=args.preset, env=args.env, data=args.data, out_dir=out, jobs=args.jobs,
+                           backend=args.backend, scheduler=args.scheduler, force=args.force,
+                           progress=not args.quiet)
+    if args.profile:
+        prof.disable()
+        stats_path = Path(out) / "profile.txt"
+        with open(stats_path, "w") as fh:
+            pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
+        print(f"profile (parent process; use --jobs 1 to see the jobs' own time): {stats_path}")
+    print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done, "
+          f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
+    if report.corrupt:
+        print(f"{len(report.corrupt)} corrupt result file(s) were recomputed")
+    if report.failed:
+        print("failed jobs:", file=sys.stderr)
+        for f in report.failed:
+            print(f"  {Path(f['path']).name}: {f['error']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_figures(args):
+    from ._figures import make_figures
+
+    paths = make_figures(Path(args.results) / "jobs", args.out)
+    print(f"wrote {len(paths)} figures to {args.out}/")
+    return 0
+
 
 def add_eval_commands(sub) -> None:
-    return None
+    r = sub.add_parser("run", help="run the benchmark (resumes; see README)")
+    r.add_argument("--methods", help="comma-separated (default: every built-in)")
+    r.add_argument("--splits", help="comma-separated (default: all seven)")
+    r.add_argument("--folds", choices=("default", "all"), default="default")
+    r.add_argument("--seeds", type=int, default=1)
+    r.add_argument("--preset", default="default", help="LSTM training preset: default, paper, smoke")
+    r.add_argument("--env", choices=("physics", "frc"), default="physics")
+    r.add_argument("--data", help="dataset PATH (default: the synthetic lab, seed 0)")
+    r.add_argument("--out", help="output directory (default: results/<name>)")
+    r.add_argument("--name", default="default", help="run name when --out is not given")
+    r.add_argument("--jobs", type=int, default=2, help="parallel jobs (processes or Dask workers)")
+    r.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
+    r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
+    r.add_argument("--profile", action="store_true", help="write a cProfile of the run to OUT/profile.txt")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.set_defaults(func=_cmd_run)
+    f = sub.add_parser("figures", help="regenerate figures from a results directory")
+    f.add_argument("results")
+    f.add_argument("--out", default="paper_figs")
+    f.set_defaults(func=_cmd_figures)

@@ -169,6 +169,9 @@ class LSTMGenerator(TrajectoryGenerator):
         self.train_frc = train_frc
         self.progress = progress
 
+    def _networks(self):
+        return ("vel", "stp", "frc") if self.train_frc else ("vel", "stp")
+
     def _epochs(self):
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}; choose one of {sorted(PRESETS)}")
@@ -211,9 +214,11 @@ class LSTMGenerator(TrajectoryGenerator):
         y_stp = ((np.arange(train.t_max)[None, :] >= (L - self.stop_window)[:, None]) & valid).astype(np.int64)
         y_frc = (force0 - self.f_mean_) / self.f_std_
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(3)]
-        jobs = [("vel", x_zero, y_vel, L - 1, "regression", 1), ("stp", x_last, y_stp, L, "classification", 2)]
-        if self.train_frc:
-            jobs.append(("frc", x_frc, y_frc, L, "regression", 1))
+        jobs = [("vel", x_zero, y_vel, L - 1, "regression", 1), ("stp", x_last, y_stp, L, "classification", 2),
+                ("frc", x_frc, y_frc, L, "regression", 1)]
+        # each network keeps its own seed whichever subset is trained
+        wanted = set(self._networks())
+        jobs, seeds = zip(*[(j, s) for j, s in zip(jobs, seeds) if j[0] in wanted])
         self.logs_, nets = {}, {}
         for (key, x, y, lengths, kind, n_out), s in zip(jobs, seeds):
             torch.manual_seed(s)
@@ -221,13 +226,15 @@ class LSTMGenerator(TrajectoryGenerator):
             yt = torch.tensor(y, dtype=f32 if kind == "regression" else torch.int64)
             self.logs_[key] = train_network(nets[key], x, yt, lengths, kind, epochs[key], s,
                                             desc=f"lstm {key}", progress=self.progress)
-        self.vel_, self.stp_, self.frc_ = nets["vel"], nets["stp"], nets.get("frc")
+        self.vel_, self.stp_, self.frc_ = nets.get("vel"), nets.get("stp"), nets.get("frc")
+        errors = {}
         with torch.no_grad():
-            vmask = np.arange(train.t_max)[None, :] < (L - 1)[:, None]
-            pred = self.vel_(x_zero)[..., 0].numpy() * self.omega_std_
-            per = ((pred - y_vel * self.omega_std_) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
-            errors = {"vel_mse": float(per.mean()),
-                      "stp_accuracy": float((self.stp_(x_last).argmax(-1).numpy() == y_stp)[valid].mean())}
+            if self.vel_ is not None:
+                vmask = np.arange(train.t_max)[None, :] < (L - 1)[:, None]
+                pred = self.vel_(x_zero)[..., 0].numpy() * self.omega_std_
+                per = ((pred - y_vel * self.omega_std_) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
+                errors["vel_mse"] = float(per.mean())
+                errors["stp_accuracy"] = float((self.stp_(x_last).argmax(-1).numpy() == y_stp)[valid].mean())
             if self.frc_ is not None:
                 pf = self.frc_(x_frc)[..., 0].numpy() * self.f_std_ + self.f_mean_
                 errors["frc_mse"] = float((((pf - force0) ** 2 * valid).sum(1) / L).mean())
@@ -283,6 +290,22 @@ class LSTMGenerator(TrajectoryGenerator):
         with atomic_path(path, suffix=".png") as tmp:
             fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
+
+
+class ForceModel(LSTMGenerator):
+    """Only the ``frc`` network: the learned environment for methods other than ``lstm``."""
+
+    name = "frc"
+
+    def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
+                 progress: bool = True):
+        super().__init__(preset=preset, epochs=epochs, hidden=hidden, train_frc=True, progress=progress)
+
+    def _networks(self):
+        return ("frc",)
+
+    def reset(self, contexts):
+        raise TypeError("ForceModel only estimates force; use force_env(z)")
 
 
 class LearnedForceEnv(Environment):

@@ -1,0 +1,169 @@
+"""Figures from result files alone: the paper's h1/h2 histograms and more."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._utils import atomic_path
+
+SPLIT_TITLES = {
+    "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
+    "cup+container": "unseen cup and container", "container+material": "unseen container and material",
+    "cup+material": "unseen cup and material", "cup+container+material": "unseen cup, container and material",
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import seaborn as sns
+
+    sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
+    return plt, sns
+
+
+def method_colors(methods):
+    import seaborn as sns
+
+    base = sorted(set(methods))
+    pal = sns.color_palette("tab10", max(10, len(base)))
+    return {m: pal[i] for i, m in enumerate(base)}
+
+
+def _save(fig, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=150, format="png", bbox_inches="tight")
+
+
+def _hist_axes(ax, rec, color):
+    h = rec["histogram"]
+    edges = np.asarray(h["edges"])
+    centers = (edges[:-1] + edges[1:]) / 2
+    width = edges[1] - edges[0]
+    ax.bar(centers, h["h1"], width=width, color="0.6", alpha=0.7, label="h1: demo vs demo")
+    ax.step(edges, np.r_[h["h2"], h["h2"][-1]], where="post", color=color, lw=1.6, label="h2: generated vs demo")
+    m = rec["metrics"]
+    ax.text(0.98, 0.95, f"W1/med {m['w1_ratio']:.2f}\nJSD {m['jsd']:.2f}  KS {m['ks']:.2f}",
+            transform=ax.transAxes, ha="right", va="top", fontsize=7)
+    if h.get("h2_overflow", 0) > 0:
+        ax.text(0.98, 0.55, f"{100 * h['h2_overflow']:.0f}% of h2\nbeyond axis (last bin)",
+                transform=ax.transAxes, ha="right", va="top", fontsize=6, color=color)
+    ax.set_xlabel("DTW distance (deg)")
+    ax.set_ylabel("normalised count")
+
+
+def _first_seed(records):
+    """One record per (method, split): the default fold's seed 0 (else the first)."""
+    out = {}
+    for r in sorted(records, key=lambda r: (r["seed"], "-".join(r["fold"]))):
+        out.setdefault((r["method"], r["split"]), r)
+    return out
+
+
+def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
+    """Write every figure into ``out_dir``; returns the paths."""
+    from ..data import SPLITS
+    from ._report import load_records
+
+    plt, sns = _plt()
+    if records is None:
+        records, _ = load_records(sorted(Path(jobs_dir).glob("*.json")))
+    if not records:
+        raise ValueError(f"no finished job files in {jobs_dir}")
+    out_dir = Path(out_dir)
+    chosen = _first_seed(records)
+    methods = sorted({m for m, _ in chosen})
+    splits = [s for s in SPLITS if any(sp == s for _, sp in chosen)]
+    colors = method_colors(methods)
+    written = []
+    # the paper's figures: one per split per method, and a grid per method
+    for m in methods:
+        fig_grid, axes = plt.subplots(2, 4, figsize=(13, 5.6))
+        for ax in axes.ravel()[len(splits):]:
+            ax.axis("off")
+        for ax, sp in zip(axes.ravel(), splits):
+            rec = chosen.get((m, sp))
+            if rec is None:
+                ax.axis("off")
+                continue
+            _hist_axes(ax, rec, colors[m])
+            ax.set_title(SPLIT_TITLES[sp], fontsize=8)
+            fig, a = plt.subplots(figsize=(3.4, 2.4))
+            _hist_axes(a, rec, colors[m])
+            a.set_title(f"{m}: generalising on an {SPLIT_TITLES[sp]}", fontsize=8)
+            a.legend(fontsize=6, loc="center right")
+            p = out_dir / "histograms" / f"{m}__{sp}.png"
+            _save(fig, p)
+            plt.close(fig)
+            written.append(p)
+        axes.ravel()[0].legend(fontsize=6)
+        fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated)")
+        fig_grid.tight_layout()
+        p = out_dir / f"grid__{m}.png"
+        _save(fig_grid, p)
+        plt.close(fig_grid)
+        written.append(p)
+    # score heatmap
+    import pandas as pd
+
+    rows = [{"method": r["method"], "split": r["split"], "w1_ratio": r["metrics"]["w1_ratio"]} for r in records]
+    table = pd.DataFrame(rows).groupby(["method", "split"]).w1_ratio.mean().unstack()[splits]
+    fig, ax = plt.subplots(figsize=(1.2 * len(splits) + 2, 0.45 * len(methods) + 1.5))
+    sns.heatmap(table, annot=True, fmt=".2f", cmap="viridis_r", ax=ax, cbar_kws={"label": "W1 / median(h1)"})
+    ax.set_xticks(np.arange(len(splits)) + 0.5, [SPLIT_TITLES[s].replace("unseen ", "") for s in splits],
+                  rotation=30, ha="right")
+    ax.set(xlabel="unseen", ylabel="", title="histogram distance (lower is better)")
+    p = out_dir / "heatmap_w1_ratio.png"
+    _save(fig, p)
+    plt.close(fig)
+    written.append(p)
+    # example trajectories
+    fig, axes = plt.subplots(len(methods), len(splits), figsize=(2.1 * len(splits), 1.6 * len(methods)),
+                             squeeze=False, sharey=True)
+    for i, m in enumerate(methods):
+        for j, sp in enumerate(splits):
+            ax = axes[i, j]
+            rec = chosen.get((m, sp))
+            if rec is not None:
+                for k, (g, d) in enumerate(zip(rec["examples"]["generated"], rec["examples"]["demo"])):
+                    if k >= 3:
+                        break
+                    ax.plot(np.arange(len(d)) / 60, d, color="0.5", lw=0.8)
+                    ax.plot(np.arange(len(g)) / 60, g, color=colors[m], lw=1.0)
+            if i == 0:
+                ax.set_title(SPLIT_TITLES[sp].replace("unseen ", ""), fontsize=7)
+            if j == 0:
+                ax.set_ylabel(f"{m}\ntheta (deg)", fontsize=7)
+            ax.tick_params(labelsize=6)
+    fig.suptitle("generated (colour) vs test demonstrations (grey); time in s")
+    fig.tight_layout()
+    p = out_dir / "examples.png"
+    _save(fig, p)
+    plt.close(fig)
+    written.append(p)
+    # pour-error box plots
+    rows = []
+    for (m, sp), rec in chosen.items():
+        for v in rec["per_trial"]["pour_error_pct"]:
+            rows.append({"method": m, "split": sp, "pour error (%)": v})
+    df = pd.DataFrame(rows)
+    fig, ax = plt.subplots(figsize=(1.3 * len(splits) + 2, 3.6))
+    sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, palette=colors, ax=ax,
+                fliersize=1, linewidth=0.7)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_ylim(-110, 150)
+    ax.set_xticks(np.arange(len(splits)), [SPLIT_TITLES[s].replace("unseen ", "") for s in splits],
+                  rotation=30, ha="right")
+    ax.set(xlabel="unseen", title="poured minus demonstrated volume (physics env)")
+    ax.legend(fontsize=6, ncols=2)
+    p = out_dir / "pour_error_boxplot.png"
+    _save(fig, p)
+    plt.close(fig)
+    written.append(p)
+    return written

@@ -1,0 +1,366 @@
+"""The benchmark harness: jobs (method x split x fold x seed), cache, resume, parallelism.
+
+Every job writes one JSON file atomically into ``OUT/jobs/``; its name carries a key
+that hashes the method's full config, the split, fold, seed, environment, the dataset's
+hash and the package version, so a rerun skips what is done, recomputes what is
+missing or corrupt, and never mixes results of another config or dataset into the
+summary.  The test-vs-test DTW matrix of each (split, fold) is computed once, by the
+parent, and cached in ``OUT/cache/``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from .._utils import atomic_path, atomic_write_text
+from ..data import PourDataError, load, save, split, synthetic_dataset
+from ..data._splits import SPLITS, default_fold, folds
+from ._dtw import dtw_matrix
+from ._outcome import outcome
+from ._scores import common_edges, h1_distances, histogram, histogram_scores
+
+DEFAULT_METHODS = ("lstm", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean")
+N_EXAMPLES = 6
+UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
+         "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
+         "stopped": "fraction", "length_ratio": "1"}
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    method: str
+    params: dict
+    config: dict
+    split: str
+    fold: tuple
+    seed: int
+    env: str
+    preset: str
+    dataset_path: str
+    dataset_hash: str
+    out_dir: str
+    threads: int = 1
+
+    def key(self) -> str:
+        ident = {"config": self.config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
+                 "env": self.env, "preset": self.preset, "dataset": self.dataset_hash, "version": __version__}
+        return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+
+    @property
+    def path(self) -> Path:
+        fold = "-".join(self.fold)
+        return Path(self.out_dir) / "jobs" / f"{self.method}__{self.split}__{fold}__s{self.seed}__{self.key()}.json"
+
+
+def _cache_path(out_dir, kind, split_name, fold, dataset_hash, suffix):
+    return Path(out_dir) / "cache" / f"{kind}__{split_name}__{'-'.join(fold)}__{dataset_hash}{suffix}"
+
+
+_DATASETS: dict = {}
+
+
+def _dataset(path):
+    if path not in _DATASETS:
+        _DATASETS[path] = load(path)
+    return _DATASETS[path]
+
+
+def test_matrix(out_dir, dataset, split_name, fold, dataset_hash, n_jobs=None) -> np.ndarray:
+    """DTW between every pair of test trials of (split, fold), cached on disk."""
+    p = _cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
+    if p.exists():
+        try:
+            return np.load(p, allow_pickle=False)
+        except Exception:
+            p.unlink()
+    _, test = split(dataset, split_name, fold)
+    D = dtw_matrix(test.theta_list(), n_jobs=n_jobs)
+    with atomic_path(p, suffix=".npy") as tmp:
+        with open(tmp, "wb") as fh:
+            np.save(fh, D)
+    return D
+
+
+def force_model(out_dir, train, split_name, fold, seed, preset, dataset_hash, progress=False):
+    """The ``frc`` network of (split, fold, seed), trained once and cached."""
+    import joblib
+
+    from ..methods._lstm import ForceModel
+
+    p = _cache_path(out_dir, f"frc-{preset}-s{seed}", split_name, fold, dataset_hash, ".joblib")
+    if p.exists():
+        try:
+            return joblib.load(p)
+        except Exception:
+            p.unlink()
+    model = ForceModel(preset=preset, progress=progress).fit(train, seed=seed)
+    with atomic_path(p, suffix=".joblib") as tmp:
+        joblib.dump(model, tmp)
+    return model
+
+
+def _set_threads(n):
+    import numba
+    import torch
+
+    torch.set_num_threads(max(1, n))
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+
+
+def _summarise(scores, paired, out, lengths, demo_lengths):
+    return {**scores, "paired_dtw": float(np.median(paired)),
+            "pour_error_ml": float(np.median(np.abs(out["pour_error_ml"]))),
+            "pour_error_pct": float(np.median(np.abs(out["pour_error_pct"]))),
+            "spill_ml": float(np.mean(out["spill_ml"])), "success": float(np.mean(out["success"])),
+            "stopped": float(np.mean(out["stopped"])),
+            "length_ratio": float(np.median(lengths / demo_lengths))}
+
+
+def run_job(spec: JobSpec) -> dict:
+    """Fit, roll out and score one job; write its JSON atomically; return the record."""
+    from ..methods import get_method, rollout
+    from ..sim import PhysicsEnv
+
+    t_start = time.perf_counter()
+    record = {"key": spec.key(), "status": "ok", **{k: v for k, v in asdict(spec).items()
+                                                    if k not in ("out_dir", "dataset_path", "threads")},
+              "fold": list(spec.fold), "version": __version__, "units": UNITS}
+    try:
+        _set_threads(spec.threads)
+        ds = _dataset(spec.dataset_path)
+        train, test = split(ds, spec.split, spec.fold)
+        D_test = test_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
+        method = get_method(spec.method, **spec.params)
+        t0 = time.perf_counter()
+        method.fit(train, seed=spec.seed)
+        fit_s = time.perf_counter() - t0
+        if spec.env == "physics":
+            env = PhysicsEnv(test, noise=True, seed=spec.seed)
+        elif spec.env == "frc":
+            frc = force_model(spec.out_dir, train, spec.split, spec.fold, spec.seed, spec.preset,
+                              spec.dataset_hash)
+            env = frc.force_env(test.context)
+        else:
+            raise ValueError(f"unknown environment {spec.env!r}")
+        t0 = time.perf_counter()
+        r = rollout(method, env, test.context, test.theta[:, 0], t_max=ds.t_max)
+        rollout_s = time.perf_counter() - t0
+        if not np.isfinite(r.theta).all():
+            raise FloatingPointError("generated trajectories contain NaN or inf")
+        gen = r.theta_list()
+        D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
+        h1 = h1_distances(D_test)
+        edges = common_edges(h1)
+        scores = histogram_scores(h1, D2.ravel(), edges)
+        paired = np.diag(D2)
+        out = outcome(test, r.theta, r.lengths, r.stopped)
+        metrics = _summarise(scores, paired, out, r.lengths, test.lengths)
+        bad = [k for k, v in metrics.items() if not np.isfinite(v)]
+        if bad:
+            raise FloatingPointError(f"non-finite metrics: {bad}")
+        ex = np.arange(min(N_EXAMPLES, len(test)))
+        record.update(
+            metrics=metrics,
+            n_train=len(train), n_test=len(test),
+            histogram={"edges": edges.tolist(), "h1": histogram(h1, edges).tolist(),
+                       "h2": histogram(D2.ravel(), edges).tolist(),
+                       "h2_overflow": float(np.mean(D2.ravel() > edges[-1]))},
+            per_trial={"trial_id": test.trial_ids, "paired_dtw": np.round(paired, 5).tolist(),
+                       **{k: np.round(np.asarray(v, float), 4).tolist() for k, v in out.items()},
+                       "length": r.lengths.tolist()},
+            examples={"trial_id": [test.trial_ids[i] for i in ex],
+                      "generated": [np.round(gen[i], 2).tolist() for i in ex],
+                      "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]},
+            extra={"training_errors": getattr(method, "training_errors_", None)},
+            timing={"fit_s": fit_s, "rollout_s": rollout_s},
+        )
+    except Exception as exc:
+        record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
+    record["wall_s"] = time.perf_counter() - t_start
+    atomic_write_text(spec.path, json.dumps(record, default=_json_default))
+    return {"path": str(spec.path), "status": record["status"], "error": record.get("error")}
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def read_job(path: Path) -> dict:
+    """Read a job file; raises ``ValueError`` when it is corrupt or incomplete."""
+    try:
+        rec = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"corrupt result file {path}: {exc}") from None
+    if not isinstance(rec, dict) or "status" not in rec or "key" not in rec:
+        raise ValueError(f"corrupt result file {path}: missing status/key")
+    if rec["status"] == "ok" and not isinstance(rec.get("metrics"), dict):
+        raise ValueError(f"corrupt result file {path}: no metrics")
+    if rec["key"] not in Path(path).name:
+        raise ValueError(f"corrupt result file {path}: key does not match its name")
+    return rec
+
+
+@dataclass
+class RunReport:
+    out_dir: Path
+    done: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: list = field(default_factory=list)
+    corrupt: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out_dir,
+              threads, method_params=None):
+    from ..methods import get_method
+
+    specs = []
+    for name in methods:
+        params = dict((method_params or {}).get(name, {}))
+        if name == "lstm":
+            params.setdefault("preset", preset)
+            params.setdefault("train_frc", False)
+            params.setdefault("progress", False)
+        config = get_method(name, **params).config()
+        for sp in splits:
+            fold_list = [default_fold(sp, dataset)] if fold_mode == "default" else folds(sp, dataset)
+            for fold in fold_list:
+                for seed in range(seeds):
+                    specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
+                                         str(dataset_path), dataset_hash, str(out_dir), threads))
+    return specs
+
+
+def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", seeds=1, preset="default",
+                  env="physics", data=None, out_dir=None, jobs=1, backend="loky", scheduler=None,
+                  force=False, progress=True, method_params=None, data_seed=0) -> RunReport:
+    """Run (or resume) a benchmark; see ``pourbench run --help``."""
+    from tqdm.auto import tqdm
+
+    t0 = time.perf_counter()
+    out = Path(out_dir or "results/default")
+    out.mkdir(parents=True, exist_ok=True)
+    for sp in splits:
+        if sp not in SPLITS:
+            raise ValueError(f"unknown split {sp!r}; choose from {', '.join(SPLITS)}")
+    if data is None:
+        # the synthetic lab is deterministic: regenerate it and keep the file only if new
+        ds = synthetic_dataset(seed=data_seed)
+        ds_path = (out / "dataset.npz").resolve()
+        try:
+            same = ds_path.exists() and load(ds_path).content_hash() == ds.content_hash()
+        except PourDataError:
+            same = False
+        if not same:
+            save(ds, ds_path)
+        ds = load(ds_path)
+    else:
+        ds_path = Path(data).resolve()
+        ds = load(ds_path)
+    _check_dataset(ds, splits, fold_mode)
+    dataset_hash = ds.content_hash()
+    _DATASETS[str(ds_path)] = ds
+    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
+    specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
+                      threads, method_params)
+    report = RunReport(out)
+    pending = []
+    for spec in specs:
+        if spec.path.exists() and not force:
+            try:
+                rec = read_job(spec.path)
+            except ValueError as exc:
+                report.corrupt.append(str(exc))
+                print(f"pourbench: {exc}; recomputing", flush=True)
+                spec.path.unlink()
+                pending.append(spec)
+                continue
+            if rec["status"] == "ok":
+                report.skipped.append(str(spec.path))
+                continue
+        pending.append(spec)
+    # h1 once per (split, fold), with every core, before the jobs fan out
+    for sp, fold in sorted({(s.split, s.fold) for s in pending}):
+        test_matrix(out, ds, sp, fold, dataset_hash, n_jobs=os.cpu_count())
+    bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
+    for res in _execute(pending, jobs, backend, scheduler):
+        (report.failed if res["status"] != "ok" else report.done).append(res)
+        bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
+        bar.update()
+    bar.close()
+    report.wall_s = time.perf_counter() - t0
+    from ._report import write_outputs
+
+    write_outputs(out, [s.path for s in specs], report)
+    return report
+
+
+def _check_dataset(ds, splits, fold_mode):
+    """Everything that would make jobs fail for the data's sake, before any work starts."""
+    from ..sim import PourParams
+
+    PourParams.from_table(ds.meta)  # ground truth for the physics environment
+    for col in ("v_poured_ml",):
+        if col not in ds.meta.columns:
+            raise PourDataError("outcome metrics need the demonstrations' poured volume", file=ds.source,
+                                field=col)
+    for sp in splits:
+        fold_list = [default_fold(sp, ds)] if fold_mode == "default" else folds(sp, ds)
+        for fold in fold_list:
+            split(ds, sp, fold)  # raises PourDataError for < 2 test trials or no training data
+
+
+def _execute(specs, jobs, backend, scheduler):
+    if not specs:
+        return
+    if backend == "dask":
+        yield from _execute_dask(specs, jobs, scheduler)
+        return
+    if backend != "loky":
+        raise ValueError(f"unknown backend {backend!r} (loky or dask)")
+    if jobs == 1:
+        for s in specs:
+            yield run_job(s)
+        return
+    from joblib import Parallel, delayed
+
+    # longest jobs first keeps both workers busy to the end
+    order = sorted(specs, key=lambda s: (s.method != "lstm", s.method != "gmr-ds"))
+    yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
+        delayed(run_job)(s) for s in order)
+
+
+def _execute_dask(specs, jobs, scheduler):
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = client.map(run_job, specs, pure=False)
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

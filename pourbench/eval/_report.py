@@ -1,0 +1,98 @@
+"""``summary.csv`` (tidy, one row per job and metric) and ``report.md`` from job files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .._utils import atomic_write_text
+
+REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped")
+
+
+def load_records(paths) -> tuple[list, list]:
+    from ._harness import read_job
+
+    ok, failed = [], []
+    for p in paths:
+        p = Path(p)
+        if not p.exists():
+            continue
+        try:
+            rec = read_job(p)
+        except ValueError:
+            continue
+        (ok if rec["status"] == "ok" else failed).append(rec)
+    return ok, failed
+
+
+def summary_frame(records) -> pd.DataFrame:
+    rows = []
+    for r in records:
+        for metric, value in r["metrics"].items():
+            rows.append({"method": r["method"], "split": r["split"], "fold": "-".join(r["fold"]),
+                         "seed": r["seed"], "metric": metric, "value": value,
+                         "unit": r["units"].get(metric, ""), "n_test": r["n_test"], "n_train": r["n_train"],
+                         "env": r["env"], "dataset_hash": r["dataset_hash"], "version": r["version"],
+                         "key": r["key"]})
+    df = pd.DataFrame(rows)
+    if len(df):
+        df = df.sort_values(["method", "split", "fold", "seed", "metric"]).reset_index(drop=True)
+    return df
+
+
+def _cell(values):
+    values = np.asarray(values, float)
+    if values.size == 1:
+        return f"{values[0]:.3g}"
+    half = stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size)
+    return f"{values.mean():.3g} ± {half:.2g}"
+
+
+def report_markdown(df: pd.DataFrame, failed, wall_s=None) -> str:
+    from ..data import SPLITS
+
+    lines = ["# pourbench report", ""]
+    if len(df):
+        lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
+                     f"environment {df.env.iloc[0]}" + (f", wall time {wall_s:.0f} s" if wall_s else ""))
+        lines += ["", "Cells: one value per job; `mean ± 95% CI` over folds and seeds where there are several.",
+                  "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
+                  "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
+                  "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
+                  "pour_error_pct: median |poured - demonstrated| (%); spill_ml: mean spill (mL); "
+                  "success: fraction within 10 % and without spill; stopped: fraction that stopped on their own.", ""]
+        methods = list(dict.fromkeys(df.method))
+        splits = [s for s in SPLITS if s in set(df.split)]
+        for metric in REPORT_METRICS:
+            sub = df[df.metric == metric]
+            lines += [f"## {metric} ({sub.unit.iloc[0] if len(sub) else ''})", "",
+                      "| method | " + " | ".join(splits) + " |", "|---" * (len(splits) + 1) + "|"]
+            for m in methods:
+                cells = []
+                for sp in splits:
+                    v = sub[(sub.method == m) & (sub.split == sp)].value
+                    cells.append(_cell(v) if len(v) else "—")
+                lines.append(f"| {m} | " + " | ".join(cells) + " |")
+            lines.append("")
+    if failed:
+        lines += ["## failed jobs", ""]
+        for r in failed:
+            lines.append(f"- {r['method']} / {r['split']} / {'-'.join(r['fold'])} / seed {r['seed']}: {r['error']}")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(out_dir, paths, report=None):
+    ok, failed = load_records(paths)
+    df = summary_frame(ok)
+    out_dir = Path(out_dir)
+    atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
+    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, getattr(report, "wall_s", None)))
+    if ok:
+        from ._figures import make_figures
+
+        make_figures(out_dir / "jobs", out_dir / "figures", records=ok)
+    return df

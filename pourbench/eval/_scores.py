@@ -1,0 +1,46 @@
+"""Histogram scores between the DTW distances of h1 (demo vs demo) and h2 (generated vs demo)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.distance import jensenshannon
+from scipy.stats import ks_2samp, wasserstein_distance
+
+N_BINS = 40
+
+
+def h1_distances(D_test: np.ndarray) -> np.ndarray:
+    """Distances between distinct test trials (each unordered pair once)."""
+    iu = np.triu_indices(D_test.shape[0], k=1)
+    return D_test[iu]
+
+
+def common_edges(h1: np.ndarray, n_bins: int = N_BINS) -> np.ndarray:
+    """Bin edges shared by every method on a split: [0, 2 max(h1)]; larger h2 values
+    fall into the last bin (the figures mark it as overflow)."""
+    top = 2.0 * float(np.max(h1)) if h1.size and np.max(h1) > 0 else 1.0
+    return np.linspace(0.0, top, n_bins + 1)
+
+
+def histogram(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Normalised histogram (sums to 1) with out-of-range values clipped into the end bins."""
+    v = np.clip(np.asarray(values, float), edges[0], edges[-1])
+    counts, _ = np.histogram(v, bins=edges)
+    total = counts.sum()
+    return counts / total if total else counts.astype(float)
+
+
+def histogram_scores(h1: np.ndarray, h2: np.ndarray, edges: np.ndarray | None = None) -> dict:
+    """W1 (and W1 / median(h1)), Jensen-Shannon distance on common bins, KS statistic."""
+    h1 = np.asarray(h1, float)
+    h2 = np.asarray(h2, float)
+    edges = common_edges(h1) if edges is None else edges
+    w1 = float(wasserstein_distance(h1, h2))
+    med = float(np.median(h1))
+    p, q = histogram(h1, edges), histogram(h2, edges)
+    return {
+        "w1": w1,
+        "w1_ratio": w1 / med if med > 0 else float("nan"),
+        "jsd": float(jensenshannon(p, q, base=2)),
+        "ks": float(ks_2samp(h1, h2).statistic),
+    }
