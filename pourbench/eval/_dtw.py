@@ -7,8 +7,10 @@ total weight ``n + m``, so this is the exact minimum of the normalised cost.
 
 Hand-written rather than tslearn/dtaidistance: neither offers symmetric2 weights with
 the ``n + m`` normalisation (both compute the unweighted squared-Euclidean recursion),
-and a compiled two-row recursion parallel over pairs is faster than either
-(``benchmarks/bench_dtw.py``).
+and a compiled two-row recursion that advances ``LANES`` pairs in lock-step (hiding
+the add-min dependency chain of a single pair), parallel over pairs with a balanced
+schedule, is faster than either (``benchmarks/bench_dtw.py``).  :func:`dtw` (one pair)
+keeps the plain recursion; it is also the reference the lock-step kernel is tested on.
 """
 
 from __future__ import annotations
@@ -44,13 +46,105 @@ def _dtw_cost(a, b):
     return prev[m - 1] / (n + m)
 
 
+LANES = 8  # pairs advanced in lock-step: independent add-min chains (two AVX2 vectors); 8 measured best of 4/8/16
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False)
+def _dtw_lanes(a, B, m_lens, out, out_pos):
+    """DTW of ``a`` against up to LANES series at once.
+
+    ``B (m_max, LANES)`` holds the series column-wise (padded past ``m_lens``); each
+    lane's recursion is the same as :func:`_dtw_cost`, and cells past a lane's own
+    length never feed cells before it, so the padding cannot change a result.
+    """
+    n = a.size
+    m = B.shape[0]
+    prev = np.empty((m, LANES))
+    cur = np.empty((m, LANES))
+    for k in range(LANES):
+        prev[0, k] = 2.0 * abs(a[0] - B[0, k])
+    for j in range(1, m):
+        for k in range(LANES):
+            prev[j, k] = prev[j - 1, k] + abs(a[0] - B[j, k])
+    for i in range(1, n):
+        ai = a[i]
+        for k in range(LANES):
+            cur[0, k] = prev[0, k] + abs(ai - B[0, k])
+        for j in range(1, m):
+            for k in range(LANES):
+                d = abs(ai - B[j, k])
+                diag = prev[j - 1, k] + 2.0 * d
+                h = cur[j - 1, k] + d
+                v = prev[j, k] + d
+                best = diag if diag < h else h
+                cur[j, k] = best if best < v else v
+        prev, cur = cur, prev
+    for k in range(LANES):
+        if m_lens[k] > 0:
+            out[out_pos[k]] = prev[m_lens[k] - 1, k] / (n + m_lens[k])
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _dtw_pairs(flat, offsets, lengths, pi, pj, out):
-    for k in numba.prange(pi.size):
-        i, j = pi[k], pj[k]
+def _dtw_tasks(flat, offsets, lengths, task_row, task_cols, task_pos, out):
+    for t in numba.prange(task_row.size):
+        i = task_row[t]
         a = flat[offsets[i]: offsets[i] + lengths[i]]
-        b = flat[offsets[j]: offsets[j] + lengths[j]]
-        out[k] = _dtw_cost(a, b)
+        m = 0
+        for k in range(LANES):
+            c = task_cols[t, k]
+            if c >= 0 and lengths[c] > m:
+                m = lengths[c]
+        B = np.zeros((m, LANES))
+        m_lens = np.zeros(LANES, dtype=np.int64)
+        for k in range(LANES):
+            c = task_cols[t, k]
+            if c >= 0:
+                L = lengths[c]
+                B[:L, k] = flat[offsets[c]: offsets[c] + L]
+                m_lens[k] = L
+        _dtw_lanes(a, B, m_lens, out, task_pos[t])
+
+
+def _schedule(pairs, lengths, n_threads):
+    """Group pairs that share a first series into lanes of similar length, then deal the
+    groups to threads longest first (greedy), so every thread ends at about the same time.
+
+    Returns task arrays in the order numba's static ``prange`` chunks them per thread.
+    """
+    rows, cols, pos = [], [], []
+    order = np.lexsort((lengths[pairs[:, 1]], pairs[:, 0]))
+    p = pairs[order]
+    idx = order
+    starts = np.flatnonzero(np.r_[True, p[1:, 0] != p[:-1, 0]])
+    ends = np.r_[starts[1:], len(p)]
+    for s, e in zip(starts, ends):
+        for g in range(s, e, LANES):
+            c = np.full(LANES, -1, np.int64)
+            q = np.zeros(LANES, np.int64)
+            c[: min(LANES, e - g)] = p[g: min(g + LANES, e), 1]
+            q[: min(LANES, e - g)] = idx[g: min(g + LANES, e)]
+            rows.append(p[g, 0])
+            cols.append(c)
+            pos.append(q)
+    rows = np.array(rows, np.int64)
+    cols = np.array(cols, np.int64).reshape(-1, LANES)
+    pos = np.array(pos, np.int64).reshape(-1, LANES)
+    cost = lengths[rows] * np.where(cols >= 0, lengths[np.maximum(cols, 0)], 0).max(1)
+    n_threads = max(1, n_threads)
+    bins = [[] for _ in range(n_threads)]
+    load = np.zeros(n_threads)
+    for t in np.argsort(-cost, kind="stable"):
+        b = int(np.argmin(load))
+        bins[b].append(t)
+        load[b] += cost[t]
+    # numba splits prange's range into equal contiguous chunks: pad bins to equal counts
+    width = max(len(b) for b in bins)
+    sel = np.concatenate([np.array(b + [-1] * (width - len(b)), np.int64) for b in bins])
+    keep = sel >= 0
+    rows_o = np.where(keep, rows[np.maximum(sel, 0)], 0)
+    cols_o = np.where(keep[:, None], cols[np.maximum(sel, 0)], -1)
+    pos_o = np.where(keep[:, None], pos[np.maximum(sel, 0)], 0)
+    return rows_o, cols_o, pos_o
 
 
 def _as_series(x, name):
@@ -78,19 +172,17 @@ def dtw_pairs(series, pairs, n_jobs: int | None = None) -> np.ndarray:
     """DTW for index pairs ``(k, 2)`` into a list of series."""
     flat, offsets, lengths = _pack(series)
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    # longest pairs first so that both threads stay busy to the end
-    order = np.argsort(-(lengths[pairs[:, 0]] * lengths[pairs[:, 1]]), kind="stable")
-    out = np.empty(len(pairs))
-    res = np.empty(len(pairs))
+    out = np.full(len(pairs), np.nan)
+    if not len(pairs):
+        return out
     old = numba.get_num_threads()
-    if n_jobs is not None:
-        numba.set_num_threads(max(1, min(int(n_jobs), numba.config.NUMBA_NUM_THREADS)))
+    threads = old if n_jobs is None else max(1, min(int(n_jobs), numba.config.NUMBA_NUM_THREADS))
+    rows, cols, pos = _schedule(pairs, lengths, threads)
+    numba.set_num_threads(threads)
     try:
-        _dtw_pairs(flat, offsets, lengths, np.ascontiguousarray(pairs[order, 0]),
-                   np.ascontiguousarray(pairs[order, 1]), res)
+        _dtw_tasks(flat, offsets, lengths, rows, cols, pos, out)
     finally:
         numba.set_num_threads(old)
-    out[order] = res
     return out
 
 

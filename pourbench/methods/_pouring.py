@@ -257,7 +257,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     name = "gmr-ds"
     uses_force_feedback = True
 
-    def __init__(self, n_components: int = 30, reg_covar: float = 0.02, subsample: int = 4,
+    def __init__(self, n_components: int = 30, reg_covar: float = 0.1, subsample: int = 4,
                  pour_angle: float = 20.0, return_angle: float = 3.0, duration_margin: float = 1.2,
                  regressor="kernel_ridge"):
         self.n_components = n_components

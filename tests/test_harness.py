@@ -1,0 +1,128 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pourbench.data import save, simulate_lab
+from pourbench.eval._harness import read_job, run_benchmark
+from pourbench.methods import OpenLoopGenerator
+
+SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
+
+
+@pytest.fixture(scope="module")
+def bench_data(tmp_path_factory):
+    ds = simulate_lab(360, seed=8)[0]
+    return save(ds, tmp_path_factory.mktemp("data") / "d.npz")
+
+
+def _run(data, out, **kw):
+    kw.setdefault("methods", ["mean", "knn"])
+    kw.setdefault("splits", SPLITS3)
+    return run_benchmark(data=data, out_dir=out, progress=False, **kw)
+
+
+def test_run_writes_summary_and_report(bench_data, tmp_path):
+    rep = _run(bench_data, tmp_path / "r")
+    assert rep.ok and len(rep.done) == 6
+    df = pd.read_csv(tmp_path / "r" / "summary.csv")
+    assert {"method", "split", "fold", "seed", "metric", "value", "unit"} <= set(df.columns)
+    for m in ("w1", "w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_ml", "pour_error_pct", "spill_ml",
+              "success", "stopped"):
+        assert (df.metric == m).sum() == 6
+    report = (tmp_path / "r" / "report.md").read_text()
+    assert "| knn |" in report and "w1_ratio" in report
+    assert (tmp_path / "r" / "figures" / "heatmap_w1_ratio.png").exists()
+    # knn replays a demonstration: its paired DTW is below mean's on average
+    pivot = df[df.metric == "paired_dtw"].pivot_table(index="split", columns="method", values="value")
+    assert (pivot["knn"] < pivot["mean"]).mean() >= 2 / 3
+
+
+def test_resume_skips_finished_and_recomputes_corrupt(bench_data, tmp_path):
+    out = tmp_path / "r"
+    _run(bench_data, out)
+    first = (out / "summary.csv").read_text()
+    files = sorted((out / "jobs").glob("*.json"))
+    files[0].write_text(files[0].read_text()[:100])  # truncated
+    rep = _run(bench_data, out)
+    assert len(rep.done) == 1 and len(rep.skipped) == 5 and len(rep.corrupt) == 1
+    assert (out / "summary.csv").read_text() == first
+
+
+def test_interrupted_run_resumes_to_the_same_results(bench_data, tmp_path):
+    ref = tmp_path / "ref"
+    _run(bench_data, ref, methods=["mean", "knn", "dmp"])
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--methods", "mean,knn,dmp", "--splits", ",".join(SPLITS3),
+           "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "jobs").glob("*.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_before = len(list((out / "jobs").glob("*.json")))
+    assert 2 <= n_before < 9
+    assert subprocess.run(cmd).returncode == 0
+    jobs = sorted(p.name for p in (out / "jobs").glob("*"))
+    assert jobs == sorted(p.name for p in (ref / "jobs").glob("*")) and len(jobs) == 9  # no temp files left
+    assert (out / "summary.csv").read_text() == (ref / "summary.csv").read_text()
+
+
+class WrongShape(OpenLoopGenerator):
+    name = "wrongshape"
+
+    def fit(self, train, seed=0):
+        self.fitted_ = True
+        return self
+
+    def reset(self, contexts):
+        self.n = contexts.n
+
+    def step(self, theta, f):
+        return np.zeros(self.n + 1), np.zeros(self.n, bool)
+
+
+def test_failing_job_is_recorded_and_others_complete(bench_data, tmp_path, monkeypatch):
+    from pourbench.methods import _registry
+
+    monkeypatch.setitem(_registry.BUILTINS, "wrongshape", "tests.test_harness:WrongShape")
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    rep = _run(bench_data, tmp_path / "r", methods=["wrongshape", "mean"], splits=SPLITS3[:1])
+    assert not rep.ok and len(rep.failed) == 1 and len(rep.done) == 1
+    rec = read_job(Path(rep.failed[0]["path"]))
+    assert rec["status"] == "failed" and "shapes" in rec["error"] and "Traceback" in rec["traceback"]
+    assert "wrongshape" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
+    a = _run(bench_data, tmp_path / "loky", splits=SPLITS3[:2], jobs=2)
+    b = _run(bench_data, tmp_path / "dask", splits=SPLITS3[:2], jobs=2, backend="dask")
+    assert a.ok and b.ok
+    assert (tmp_path / "loky" / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
+
+
+def test_bad_dataset_fails_before_work(tmp_path):
+    ds = simulate_lab(180, seed=2)[0]  # each combination once: the 3-way split has 1 test trial
+    p = save(ds, tmp_path / "d.npz")
+    from pourbench.data import PourDataError
+
+    with pytest.raises(PourDataError, match="at least 2"):
+        _run(p, tmp_path / "r", splits=["cup+container+material"])
+    assert not (tmp_path / "r" / "jobs").exists()
+
+
+def test_figures_regenerate_from_results_alone(bench_data, tmp_path):
+    from pourbench.cli import main
+
+    _run(bench_data, tmp_path / "r", splits=SPLITS3[:1])
+    assert main(["figures", str(tmp_path / "r"), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "grid__knn.png").exists()
+    assert (tmp_path / "figs" / "histograms" / "mean__cup+container+material.png").exists()
