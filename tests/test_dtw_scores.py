@@ -90,3 +90,16 @@ def test_scores_known_answer():
     assert s["w1"] == pytest.approx(1.0)
     assert s["w1_ratio"] == pytest.approx(1.0 / 2.5)
     assert s["ks"] == pytest.approx(0.25)
+
+
+def test_lock_step_kernel_with_uneven_schedules():
+    from pourbench.eval import dtw_pairs
+
+    rng = np.random.default_rng(5)
+    X = [rng.normal(size=rng.integers(1, 90)).cumsum() for _ in range(23)]
+    pairs = np.array([(i, j) for i in range(23) for j in range(23) if (i * 7 + j) % 5 == 0])
+    for n_jobs in (1, 2):
+        for sub in (pairs[:3], pairs):  # fewer tasks than threads x lanes, and many
+            got = dtw_pairs(X, sub, n_jobs=n_jobs)
+            ref = [dtw(X[i], X[j]) for i, j in sub]
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)

@@ -94,6 +94,8 @@ def _dtw_tasks(flat, offsets, lengths, task_row, task_cols, task_pos, out):
             c = task_cols[t, k]
             if c >= 0 and lengths[c] > m:
                 m = lengths[c]
+        if m == 0:  # an empty slot that evens out the threads' chunks
+            continue
         B = np.zeros((m, LANES))
         m_lens = np.zeros(LANES, dtype=np.int64)
         for k in range(LANES):

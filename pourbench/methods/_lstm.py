@@ -83,11 +83,13 @@ def length_buckets(lengths: np.ndarray, n_buckets: int) -> list[np.ndarray]:
 
 
 def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: float = 0.01,
-                  desc: str = "", progress: bool = True, buckets: int = 4) -> TrainingLog:
+                  desc: str = "", progress: bool = True, buckets: int | None = None) -> TrainingLog:
     """Full-batch Adam on one network; returns the loss per epoch.
 
     ``kind`` is ``"regression"`` (y: (n, T)) or ``"classification"`` (y: (n, T) of 0/1).
     ``lengths``: the number of valid steps of each trial for this loss.
+    ``buckets``: default one per 100 trials, at most 8 (each bucket costs one pass over
+    its time steps, so small batches gain nothing from splitting).
 
     Each epoch is one full-batch gradient step, computed bucket by bucket: trials sorted
     by length and cut into ``buckets`` groups, each padded only to its own longest trial.
@@ -105,6 +107,8 @@ def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: flo
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     L = np.asarray(lengths)
     n = L.size
+    if buckets is None:
+        buckets = int(np.clip(n // 100, 1, 8))
     groups = []
     total_steps = float(np.maximum(L, 0).sum())
     for b in length_buckets(L, buckets):
