@@ -56,24 +56,40 @@ def test_resume_skips_finished_and_recomputes_corrupt(bench_data, tmp_path):
     assert (out / "summary.csv").read_text() == first
 
 
-def test_interrupted_run_resumes_to_the_same_results(bench_data, tmp_path):
-    ref = tmp_path / "ref"
+@pytest.fixture(scope="module")
+def reference_run(bench_data, tmp_path_factory):
+    ref = tmp_path_factory.mktemp("ref")
     _run(bench_data, ref, methods=["mean", "knn", "dmp"])
+    return ref
+
+
+@pytest.mark.parametrize("when", ["h1", "first_job", "mid_run"])
+def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference_run, tmp_path, when):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "pourbench.cli", "run", "--methods", "mean,knn,dmp", "--splits", ",".join(SPLITS3),
            "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True)
     deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / "jobs").glob("*.json"))) < 2:
-        time.sleep(0.05)
+
+    def n_jobs():
+        return len(list((out / "jobs").glob("*.json")))
+
+    def ready():
+        if when == "h1":  # while the test-vs-test DTW matrices are being computed
+            return len(list((out / "cache").glob("*.npy"))) >= 1
+        return n_jobs() >= (1 if when == "first_job" else 4)
+
+    while time.time() < deadline and not ready():
+        time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    n_before = len(list((out / "jobs").glob("*.json")))
-    assert 2 <= n_before < 9
+    assert n_jobs() < 9
     assert subprocess.run(cmd).returncode == 0
-    jobs = sorted(p.name for p in (out / "jobs").glob("*"))
-    assert jobs == sorted(p.name for p in (ref / "jobs").glob("*")) and len(jobs) == 9  # no temp files left
-    assert (out / "summary.csv").read_text() == (ref / "summary.csv").read_text()
+    jobs = sorted(p.name for p in (out / "jobs").iterdir())
+    assert jobs == sorted(p.name for p in (reference_run / "jobs").iterdir()) and len(jobs) == 9
+    for p in (out / "jobs").iterdir():
+        read_job(p)  # every file is a complete result
+    assert (out / "summary.csv").read_text() == (reference_run / "summary.csv").read_text()
 
 
 class WrongShape(OpenLoopGenerator):

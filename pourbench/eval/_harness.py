@@ -281,6 +281,9 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
     specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
                       threads, method_params)
     report = RunReport(out)
+    # a process killed mid-write leaves its temporary file (never a result): clear them
+    for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
+        leftover.unlink(missing_ok=True)
     pending = []
     for spec in specs:
         if spec.path.exists() and not force:

@@ -1,0 +1,123 @@
+"""The harness under faults: diverging, misbehaving and never-stopping methods, plugins
+that raise, determinism."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pourbench.data import save, simulate_lab
+from pourbench.eval._harness import read_job, run_benchmark
+from pourbench.methods import OpenLoopGenerator, TrajectoryGenerator
+
+SPLIT = ["cup+container+material"]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return save(simulate_lab(360, seed=9)[0], tmp_path_factory.mktemp("d") / "d.npz")
+
+
+class Diverges(TrajectoryGenerator):
+    """Training 'diverges': every prediction is NaN."""
+
+    name = "diverges"
+
+    def fit(self, train, seed=0):
+        self.fitted_ = True
+        return self
+
+    def reset(self, contexts):
+        self.n = contexts.n
+
+    def step(self, theta, f):
+        return np.full(self.n, np.nan), np.zeros(self.n, bool)
+
+
+class NeverStops(TrajectoryGenerator):
+    name = "neverstops"
+
+    def fit(self, train, seed=0):
+        self.fitted_ = True
+        return self
+
+    def reset(self, contexts):
+        self.n = contexts.n
+
+    def step(self, theta, f):
+        return np.full(self.n, 0.1), np.zeros(self.n, bool)
+
+
+class RaisesInFit(OpenLoopGenerator):
+    name = "raisesinfit"
+
+    def fit(self, train, seed=0):
+        raise RuntimeError("plugin exploded inside fit")
+
+
+@pytest.fixture
+def fake_methods(monkeypatch):
+    from pathlib import Path
+
+    from pourbench.methods import _registry
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    for name, cls in (("diverges", "Diverges"), ("neverstops", "NeverStops"), ("raisesinfit", "RaisesInFit")):
+        monkeypatch.setitem(_registry.BUILTINS, name, f"tests.test_reliability:{cls}")
+
+
+def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
+    rep = run_benchmark(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
+                        out_dir=tmp_path, progress=False)
+    failed = {read_job(__import__("pathlib").Path(f["path"]))["method"]: f["error"] for f in rep.failed}
+    assert set(failed) == {"diverges", "raisesinfit"}
+    assert "non-finite" in failed["diverges"]
+    assert "plugin exploded inside fit" in failed["raisesinfit"]
+    df = pd.read_csv(tmp_path / "summary.csv")
+    never = df[(df.method == "neverstops")].set_index("metric").value
+    assert never["stopped"] == 0.0  # cut at T_max and recorded as not stopped
+    assert set(df.method) == {"neverstops", "mean"} and (df.method == "mean").sum() == 11
+
+
+def test_same_seed_same_summary(data, tmp_path):
+    kw = dict(methods=["mean", "knn", "dmp"], splits=SPLIT + ["cup+material"], data=data, progress=False)
+    run_benchmark(out_dir=tmp_path / "a", **kw)
+    run_benchmark(out_dir=tmp_path / "b", **kw)
+    assert (tmp_path / "a" / "summary.csv").read_text() == (tmp_path / "b" / "summary.csv").read_text()
+
+
+def test_stale_results_are_not_mixed_in(data, tmp_path):
+    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False)
+    # a result from another configuration (here: another version's key) sits beside it
+    job = next((tmp_path / "jobs").glob("*.json"))
+    stale = job.with_name(job.name.replace(job.name.split("__")[-1], "0123456789abcdef.json"))
+    stale.write_text(job.read_text().replace('"key": "', '"key": "0123456789abcdef", "old": "'))
+    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False)
+    df = pd.read_csv(tmp_path / "summary.csv")
+    assert df.key.nunique() == 1 and df.key.iloc[0] != "0123456789abcdef"
+
+
+@pytest.mark.parametrize("mutate,field", [
+    (lambda a: a.__setitem__((0, 2, 1), np.nan), "force"),
+    (lambda a: a.__setitem__((1, 1, 0), np.inf), "theta"),
+])
+def test_bad_dataset_rejected_before_any_job(tmp_path, mutate, field):
+    from pourbench.data import PourDataError
+
+    ds = simulate_lab(360, seed=9)[0]
+    arr = ds.as_array()
+    mutate(arr)
+    np.save(tmp_path / "bad.npy", arr)
+    with pytest.raises(PourDataError, match=field):
+        run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "bad.npy", out_dir=tmp_path / "r",
+                      progress=False)
+    assert not (tmp_path / "r" / "jobs").exists()
+
+
+def test_dataset_without_ground_truth_is_rejected(tmp_path):
+    from pourbench.data import PourDataError
+
+    ds = simulate_lab(360, seed=9)[0]
+    np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
+    with pytest.raises(ValueError, match="ground truth"):
+        run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
+                      progress=False)
