@@ -27,7 +27,6 @@ CSV export layout of a raw directory (also what a real lab provides)::
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from ..sim._physics import N_PER_LBF
-from .._utils import atomic_path
+from .._utils import atomic_dir
 from ._schema import CONTEXT_FIELDS, DT, PourDataError, PourDataset
 
 FT_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
@@ -140,12 +139,9 @@ def ingest(raws: list[RawTrial], meta: pd.DataFrame | None = None, source="<memo
 def write_raw_dir(raws: list[RawTrial], out_dir) -> Path:
     """Write raw trials in the documented CSV layout (atomically: a temp dir, then rename)."""
     out_dir = Path(out_dir)
-    tmp = out_dir.with_name(f".{out_dir.name}.partial")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    (tmp / "ft").mkdir(parents=True)
-    (tmp / "tracker").mkdir()
-    try:
+    with atomic_dir(out_dir) as tmp:
+        (tmp / "ft").mkdir()
+        (tmp / "tracker").mkdir()
         for raw in raws:
             parts = []
             for seg in SEGMENTS:
@@ -167,12 +163,6 @@ def write_raw_dir(raws: list[RawTrial], out_dir) -> Path:
             tr.insert(0, "t", raw.tracker_t)
             tr.to_csv(tmp / "tracker" / f"{raw.trial_id}.csv", index=False, float_format="%.6g")
         pd.DataFrame([{"trial_id": r.trial_id, **r.info} for r in raws]).to_csv(tmp / "trials.csv", index=False)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        tmp.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out_dir
 
 

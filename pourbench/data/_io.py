@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._utils import atomic_path
+from .._utils import atomic_dir, atomic_path
 from ._schema import CONTEXT_FIELDS, DT, FEATURES, PourDataError, PourDataset, validate
 
 _FORMAT_VERSION = 1
@@ -86,6 +86,20 @@ def _load_npz(path: Path) -> PourDataset:
     return ds
 
 
+def check_trial_block(block, file, trial, unit: str, first_index: int) -> None:
+    """One trial in the paper's ``(T, 10)`` layout: finite, static features constant."""
+    bad = ~np.isfinite(block)
+    if bad.any():
+        t, j = np.argwhere(bad)[0]
+        raise PourDataError(f"non-finite value at {unit} {t + first_index}", file=file, trial=trial,
+                            field=FEATURES[j])
+    spread = np.ptp(block[:, 2:], axis=0)
+    if np.any(spread > 1e-9 * np.maximum(1, np.abs(block[0, 2:]))):
+        j = int(np.argmax(spread)) + 2
+        raise PourDataError("static feature changes within the trial", file=file, trial=trial,
+                            field=FEATURES[j])
+
+
 def _load_npy(path: Path) -> PourDataset:
     arr = np.load(path, allow_pickle=False)
     if arr.ndim != 3 or arr.shape[2] != len(FEATURES):
@@ -100,16 +114,7 @@ def _load_npy(path: Path) -> PourDataset:
         if L == 0:
             raise PourDataError("trial has no non-zero static features (length 0)", file=path,
                                 trial=tid, field="length")
-        block = arr[i, :L]
-        bad = ~np.isfinite(block)
-        if bad.any():
-            t, j = np.argwhere(bad)[0]
-            raise PourDataError(f"non-finite value at step {t}", file=path, trial=tid, field=FEATURES[j])
-        spread = np.ptp(block[:, 2:], axis=0)
-        if np.any(spread > 1e-9 * np.maximum(1, np.abs(block[0, 2:]))):
-            j = int(np.argmax(spread)) + 2
-            raise PourDataError("static feature changes within the trial", file=path, trial=tid,
-                                field=FEATURES[j])
+        check_trial_block(arr[i, :L], path, tid, "step", 0)
     context = arr[np.arange(arr.shape[0]), 0, 2:]
     meta = fill_identities(pd.DataFrame({"trial_id": [f"trial_{i:04d}" for i in range(arr.shape[0])]}), context)
     theta = np.where(np.arange(arr.shape[1])[None] < lengths[:, None], arr[:, :, 0], 0.0)
@@ -131,14 +136,7 @@ def _load_csv_dir(path: Path) -> PourDataset:
         if len(df) == 0:
             raise PourDataError("no rows (length 0)", file=f, trial=tid, field="length")
         block = df[list(FEATURES)].to_numpy(float)
-        bad = ~np.isfinite(block)
-        if bad.any():
-            r, j = np.argwhere(bad)[0]
-            raise PourDataError(f"non-finite value at row {r + 2}", file=f, trial=tid, field=FEATURES[j])
-        spread = np.ptp(block[:, 2:], axis=0)
-        if np.any(spread > 1e-9 * np.maximum(1, np.abs(block[0, 2:]))):
-            j = int(np.argmax(spread)) + 2
-            raise PourDataError("static feature changes within the trial", file=f, trial=tid, field=FEATURES[j])
+        check_trial_block(block, f, tid, "row", 2)  # row numbers as a spreadsheet shows them
         thetas.append(block[:, 0])
         forces.append(block[:, 1])
         ctx.append(block[0, 2:])
@@ -159,22 +157,12 @@ def _load_csv_dir(path: Path) -> PourDataset:
 
 def write_csv_dir(ds: PourDataset, out_dir) -> Path:
     """Export ``ds`` as a directory of per-trial CSVs plus ``trials.csv`` (metadata)."""
-    import shutil
-
     out_dir = Path(out_dir)
-    tmp = out_dir.with_name(f".{out_dir.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        arr = ds.as_array()
+    arr = ds.as_array()
+    with atomic_dir(out_dir) as tmp:
         for i, tid in enumerate(ds.trial_ids):
             pd.DataFrame(arr[i, : ds.lengths[i]], columns=FEATURES).to_csv(tmp / f"{tid}.csv", index=False)
         ds.meta.to_csv(tmp / "trials.csv", index=False)
-        shutil.rmtree(out_dir, ignore_errors=True)
-        tmp.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out_dir
 
 
