@@ -142,3 +142,17 @@ def test_figures_regenerate_from_results_alone(bench_data, tmp_path):
     assert main(["figures", str(tmp_path / "r"), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "grid__knn.png").exists()
     assert (tmp_path / "figs" / "histograms" / "mean__cup+container+material.png").exists()
+
+
+def test_outcome_of_replayed_demonstrations_is_their_own(bench_data):
+    from pourbench.data import load, split
+    from pourbench.eval._outcome import outcome
+
+    _, test = split(load(bench_data), "cup+material")
+    out = outcome(test, test.theta, test.lengths, np.ones(len(test), bool))
+    # replaying a demonstration pours what it poured: within 2 % for nearly all trials
+    assert np.mean(np.abs(out["pour_error_pct"]) < 2.0) > 0.9
+    assert out["success"].mean() > 0.9
+    # the outcome of a trial does not depend on the rest of its batch
+    one = outcome(test.subset([0]), test.theta[:1], test.lengths[:1], np.ones(1, bool))
+    assert one["poured_ml"][0] == out["poured_ml"][0]

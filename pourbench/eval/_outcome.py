@@ -10,20 +10,37 @@ SUCCESS_TOLERANCE = 0.10  # relative pour error
 SPILL_TOLERANCE_ML = 1e-6
 
 
+SETTLE_STEPS = 60  # 1 s held at the final angle: what is still running over the lip lands
+
+
 def outcome(test, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:
     """Replay the generated rotations in PhysicsEnv and compare with the demonstrations.
+
+    Each trajectory is executed, then held at its last angle for ``SETTLE_STEPS``; its
+    volumes are read at that moment, so the outcome of one trial never depends on how
+    long the other trials of its batch run.
 
     Returns per-trial arrays: ``poured_ml``, ``pour_error_ml`` (generated minus the
     demonstration's poured volume), ``pour_error_pct``, ``spill_ml``, ``success``
     (within 10 % and no spill) and ``stopped``.
     """
+    lengths = np.asarray(lengths)
     env = PhysicsEnv(test, noise=False, seed=seed)
-    env.replay(theta, lengths)
+    T = int(lengths.max()) + SETTLE_STEPS
+    idx = np.minimum(np.arange(T)[None, :], lengths[:, None] - 1)
+    held = np.take_along_axis(np.asarray(theta, float), np.minimum(idx, theta.shape[1] - 1), axis=1)
+    read_at = lengths - 1 + SETTLE_STEPS
+    poured = np.empty(len(lengths))
+    spill = np.empty(len(lengths))
+    env.reset(held[:, 0])
+    for t in range(T):
+        if t:
+            env.step(held[:, t])
+        now = read_at == t
+        poured[now], spill[now] = env.poured_ml[now], env.spilled_ml[now]
     target = test.meta["v_poured_ml"].to_numpy(float)
-    poured = env.poured_ml
     err = poured - target
     pct = 100.0 * err / np.maximum(target, 1e-9)
-    spill = env.spilled_ml
     success = (np.abs(pct) <= 100 * SUCCESS_TOLERANCE) & (spill <= SPILL_TOLERANCE_ML)
     return {"poured_ml": poured, "pour_error_ml": err, "pour_error_pct": pct, "spill_ml": spill,
             "success": success, "stopped": np.asarray(stopped, bool)}
