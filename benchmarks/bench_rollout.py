@@ -9,7 +9,6 @@ the demonstrations in the same run.
 import sys
 import time
 
-import numpy as np
 import torch
 
 from pourbench.data import split, synthetic_dataset

@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from pourbench.data import simulate_lab, synthetic_dataset

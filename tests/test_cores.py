@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal
 
 from pourbench.methods import DMP, FPCA, GMR
 from pourbench.methods._dmp import basis_centers_widths, canonical_alpha, integrate

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from pourbench.data import simulate_lab
-from pourbench.methods import Contexts, available_methods, get_method, method_infos, rollout
+from pourbench.methods import available_methods, get_method, method_infos, rollout
 from pourbench.methods._lstm import LSTMGenerator, _make_net, train_network
 from pourbench.sim import PhysicsEnv
 from pourbench.testing import check_generator

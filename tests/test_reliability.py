@@ -114,8 +114,6 @@ def test_bad_dataset_rejected_before_any_job(tmp_path, mutate, field):
 
 
 def test_dataset_without_ground_truth_is_rejected(tmp_path):
-    from pourbench.data import PourDataError
-
     ds = simulate_lab(360, seed=9)[0]
     np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
     with pytest.raises(ValueError, match="ground truth"):

@@ -35,7 +35,7 @@ import pandas as pd
 
 from ..sim._physics import N_PER_LBF
 from .._utils import atomic_dir
-from ._schema import CONTEXT_FIELDS, DT, PourDataError, PourDataset
+from ._schema import DT, PourDataError, PourDataset
 
 FT_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
 TRACKER_COLUMNS = ("x", "y", "z", "yaw", "pitch", "roll")

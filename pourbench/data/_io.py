@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .._utils import atomic_dir, atomic_path
-from ._schema import CONTEXT_FIELDS, DT, FEATURES, PourDataError, PourDataset, validate
+from ._schema import DT, FEATURES, PourDataError, PourDataset, validate
 
 _FORMAT_VERSION = 1
 

@@ -17,8 +17,7 @@ import pandas as pd
 from .._utils import child_seeds
 from ..sim._demonstrator import LAB_DT, SUBJECTS, PolicyParams, simulate_demonstrations
 from ..sim._geometry import cup_table
-from ..sim._materials import MATERIALS
-from ..sim._physics import G_SI, PourParams, PourState, advance, sensor_force
+from ..sim._physics import G_SI, PourParams
 from ._ingest import LEVEL_SAMPLES, RawTrial, ingest, roll_for_tilt
 from ._schema import PourDataset
 

@@ -23,7 +23,6 @@ skipping most padded steps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

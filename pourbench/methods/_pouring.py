@@ -18,11 +18,10 @@ from sklearn.kernel_ridge import KernelRidge
 from sklearn.linear_model import Ridge
 from sklearn.model_selection import GridSearchCV, KFold
 from sklearn.neighbors import KNeighborsRegressor
-from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from ._base import Contexts, OpenLoopGenerator, TrajectoryGenerator
-from ._dmp import DMP, basis_centers_widths, canonical_alpha, integrate
+from ._dmp import DMP, integrate
 from ._fpca import FPCA
 from ._gmr import GMR
 
@@ -257,7 +256,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     name = "gmr-ds"
     uses_force_feedback = True
 
-    def __init__(self, n_components: int = 30, reg_covar: float = 0.1, subsample: int = 4,
+    def __init__(self, n_components: int = 16, reg_covar: float = 0.1, subsample: int = 4,
                  pour_angle: float = 20.0, return_angle: float = 3.0, duration_margin: float = 1.2,
                  regressor="kernel_ridge"):
         self.n_components = n_components
