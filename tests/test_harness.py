@@ -11,7 +11,6 @@ import pytest
 
 from pourbench.data import save, simulate_lab
 from pourbench.eval._harness import read_job, run_benchmark
-from pourbench.methods import OpenLoopGenerator
 
 SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
 
@@ -91,25 +90,10 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference
     assert (out / "summary.csv").read_text() == (reference_run / "summary.csv").read_text()
 
 
-class WrongShape(OpenLoopGenerator):
-    name = "wrongshape"
-
-    def fit(self, train, seed=0):
-        self.fitted_ = True
-        return self
-
-    def reset(self, contexts):
-        self.n = contexts.n
-
-    def step(self, theta, f):
-        return np.zeros(self.n + 1), np.zeros(self.n, bool)
-
-
 def test_failing_job_is_recorded_and_others_complete(bench_data, tmp_path, monkeypatch):
-    from pourbench.methods import _registry
+    from tests.fakes import register
 
-    monkeypatch.setitem(_registry.BUILTINS, "wrongshape", "tests.test_harness:WrongShape")
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    register(monkeypatch, "wrongshape")
     rep = _run(bench_data, tmp_path / "r", methods=["wrongshape", "mean"], splits=SPLITS3[:1])
     assert not rep.ok and len(rep.failed) == 1 and len(rep.done) == 1
     rec = read_job(Path(rep.failed[0]["path"]))

@@ -7,7 +7,6 @@ import pytest
 
 from pourbench.data import save, simulate_lab
 from pourbench.eval._harness import read_job, run_benchmark
-from pourbench.methods import OpenLoopGenerator, TrajectoryGenerator
 
 SPLIT = ["cup+container+material"]
 
@@ -17,52 +16,11 @@ def data(tmp_path_factory):
     return save(simulate_lab(360, seed=9)[0], tmp_path_factory.mktemp("d") / "d.npz")
 
 
-class Diverges(TrajectoryGenerator):
-    """Training 'diverges': every prediction is NaN."""
-
-    name = "diverges"
-
-    def fit(self, train, seed=0):
-        self.fitted_ = True
-        return self
-
-    def reset(self, contexts):
-        self.n = contexts.n
-
-    def step(self, theta, f):
-        return np.full(self.n, np.nan), np.zeros(self.n, bool)
-
-
-class NeverStops(TrajectoryGenerator):
-    name = "neverstops"
-
-    def fit(self, train, seed=0):
-        self.fitted_ = True
-        return self
-
-    def reset(self, contexts):
-        self.n = contexts.n
-
-    def step(self, theta, f):
-        return np.full(self.n, 0.1), np.zeros(self.n, bool)
-
-
-class RaisesInFit(OpenLoopGenerator):
-    name = "raisesinfit"
-
-    def fit(self, train, seed=0):
-        raise RuntimeError("plugin exploded inside fit")
-
-
 @pytest.fixture
 def fake_methods(monkeypatch):
-    from pathlib import Path
+    from tests.fakes import register
 
-    from pourbench.methods import _registry
-
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
-    for name, cls in (("diverges", "Diverges"), ("neverstops", "NeverStops"), ("raisesinfit", "RaisesInFit")):
-        monkeypatch.setitem(_registry.BUILTINS, name, f"tests.test_reliability:{cls}")
+    register(monkeypatch, "diverges", "neverstops", "raisesinfit")
 
 
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.spatial.distance import jensenshannon
 from scipy.stats import ks_2samp, wasserstein_distance
@@ -38,9 +40,13 @@ def histogram_scores(h1: np.ndarray, h2: np.ndarray, edges: np.ndarray | None = 
     w1 = float(wasserstein_distance(h1, h2))
     med = float(np.median(h1))
     p, q = histogram(h1, edges), histogram(h2, edges)
+    with warnings.catch_warnings():
+        # scipy falls back from the exact to the asymptotic p-value; the statistic is the same
+        warnings.filterwarnings("ignore", "ks_2samp: Exact calculation unsuccessful", RuntimeWarning)
+        ks = float(ks_2samp(h1, h2).statistic)
     return {
         "w1": w1,
         "w1_ratio": w1 / med if med > 0 else float("nan"),
         "jsd": float(jensenshannon(p, q, base=2)),
-        "ks": float(ks_2samp(h1, h2).statistic),
+        "ks": ks,
     }

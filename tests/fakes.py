@@ -1,0 +1,61 @@
+"""Deliberately faulty methods for the harness tests, registered as built-ins by the tests."""
+
+import numpy as np
+
+from pourbench.methods import TrajectoryGenerator
+
+
+class _Fake(TrajectoryGenerator):
+    """Fits instantly; ``_step`` says what each misbehaving method returns."""
+
+    def fit(self, train, seed=0):
+        self.fitted_ = True
+        return self
+
+    def reset(self, contexts):
+        self.n = contexts.n
+
+    def step(self, theta, f):
+        return self._step()
+
+
+class WrongShape(_Fake):
+    name = "wrongshape"
+
+    def _step(self):
+        return np.zeros(self.n + 1), np.zeros(self.n, bool)
+
+
+class Diverges(_Fake):
+    """Training 'diverged': every prediction is NaN."""
+
+    name = "diverges"
+
+    def _step(self):
+        return np.full(self.n, np.nan), np.zeros(self.n, bool)
+
+
+class NeverStops(_Fake):
+    name = "neverstops"
+
+    def _step(self):
+        return np.full(self.n, 0.1), np.zeros(self.n, bool)
+
+
+class RaisesInFit(_Fake):
+    name = "raisesinfit"
+
+    def fit(self, train, seed=0):
+        raise RuntimeError("plugin exploded inside fit")
+
+
+def register(monkeypatch, *names):
+    """Make the named fakes available through the registry for one test."""
+    from pathlib import Path
+
+    from pourbench.methods import _registry
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit)}
+    for name in names:
+        monkeypatch.setitem(_registry.BUILTINS, name, f"tests.fakes:{classes[name]}")
