@@ -139,3 +139,12 @@ def test_outcome_of_replayed_demonstrations_is_their_own(bench_data):
     # the outcome of a trial does not depend on the rest of its batch
     one = outcome(test.subset([0]), test.theta[:1], test.lengths[:1], np.ones(1, bool))
     assert one["poured_ml"][0] == out["poured_ml"][0]
+
+
+def test_learned_force_environment_run(bench_data, tmp_path):
+    rep = _run(bench_data, tmp_path / "frc", splits=SPLITS3[:1], env="frc", preset="smoke")
+    assert rep.ok, rep.failed
+    df = pd.read_csv(tmp_path / "frc" / "summary.csv")
+    assert set(df.env) == {"frc"} and (df.metric == "pour_error_pct").sum() == 2
+    # the frc network is trained once per (split, fold, seed) and shared by the methods
+    assert len(list((tmp_path / "frc" / "cache").glob("frc-*.joblib"))) == 1
