@@ -39,10 +39,6 @@ PRESETS = {
 }
 
 
-def _torch():
-    return torch
-
-
 class SeqNet(nn.Module):
     """LSTM + FC, with the paper's learned initial state ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``."""
 
@@ -99,7 +95,6 @@ def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: flo
     """
     import time
 
-    torch = _torch()
     from tqdm.auto import tqdm
 
     torch.manual_seed(seed)
@@ -192,14 +187,14 @@ class LSTMGenerator(TrajectoryGenerator):
         return (x - mu) / sd
 
     def fit(self, train, seed: int = 0):
-        torch = _torch()
         epochs = self._epochs()
         L = train.lengths
         valid = np.arange(train.t_max)[None, :] < L[:, None]
         th, f, z = train.theta, train.force, train.context
         raw = np.concatenate([th[valid][:, None], f[valid][:, None], np.repeat(z, L, axis=0)], axis=1)
         self.x_mean_ = raw.mean(0)
-        self.x_std_ = np.where(raw.std(0) > 1e-9, raw.std(0), 1.0)
+        sd = raw.std(0)
+        self.x_std_ = np.where(sd > 1e-9, sd, 1.0)
         keep = [0] + list(range(2, raw.shape[1]))
         self.xf_mean_, self.xf_std_ = self.x_mean_[keep], self.x_std_[keep]
         omega = np.diff(th, axis=1)
@@ -248,7 +243,6 @@ class LSTMGenerator(TrajectoryGenerator):
     # -- generation (Alg. 1/2) ------------------------------------------------------------
     def reset(self, contexts: Contexts) -> None:
         self._check_fitted()
-        torch = _torch()
         self._z = np.array(contexts.z, dtype=float, copy=True)
         x1 = self._x(contexts.theta_1, contexts.f_1)
         with torch.no_grad():
@@ -256,12 +250,10 @@ class LSTMGenerator(TrajectoryGenerator):
             self._stp_state = self.stp_.initial_state(x1)
 
     def _x(self, theta, f):
-        torch = _torch()
         x = self._inputs(np.asarray(theta, float)[:, None], np.asarray(f, float)[:, None], self._z)[:, 0]
         return torch.tensor(x, dtype=torch.float32)
 
     def step(self, theta_t, f_t):
-        torch = _torch()
         x = self._x(theta_t, f_t)
         with torch.no_grad():
             w, self._vel_state = self.vel_.step(x, self._vel_state)
@@ -321,13 +313,11 @@ class LearnedForceEnv(Environment):
         self.dt = dt
 
     def _x(self, theta):
-        torch = _torch()
         m = self.model
         x = m._inputs(np.asarray(theta, float)[:, None], None, self.z, with_force=False)[:, 0]
         return torch.tensor(x, dtype=torch.float32)
 
     def reset(self, theta_1):
-        torch = _torch()
         theta_1 = np.broadcast_to(np.asarray(theta_1, float), (self.n,))
         x = self._x(theta_1)
         with torch.no_grad():
@@ -336,7 +326,6 @@ class LearnedForceEnv(Environment):
         return f[:, 0].double().numpy() * self.model.f_std_ + self.model.f_mean_
 
     def step(self, theta):
-        torch = _torch()
         with torch.no_grad():
             f, self._state = self.model.frc_.step(self._x(theta), self._state)
         return f[:, 0].double().numpy() * self.model.f_std_ + self.model.f_mean_
