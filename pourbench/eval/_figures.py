@@ -154,7 +154,7 @@ def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
             rows.append({"method": m, "split": sp, "pour error (%)": v})
     df = pd.DataFrame(rows)
     fig, ax = plt.subplots(figsize=(1.3 * len(splits) + 2, 3.6))
-    sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, palette=colors, ax=ax,
+    sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, hue_order=methods, palette=colors, ax=ax,
                 fliersize=1, linewidth=0.7)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_ylim(-110, 150)

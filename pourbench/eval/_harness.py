@@ -311,7 +311,7 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
     report.wall_s = time.perf_counter() - t0
     from ._report import write_outputs
 
-    write_outputs(out, [s.path for s in specs], report)
+    write_outputs(out, [s.path for s in specs])
     return report
 
 

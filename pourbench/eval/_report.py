@@ -52,13 +52,15 @@ def _cell(values):
     return f"{values.mean():.3g} ± {half:.2g}"
 
 
-def report_markdown(df: pd.DataFrame, failed, wall_s=None) -> str:
+def report_markdown(df: pd.DataFrame, failed) -> str:
     from ..data import SPLITS
 
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
-                     f"environment {df.env.iloc[0]}" + (f", wall time {wall_s:.0f} s" if wall_s else ""))
+                     f"environment {df.env.iloc[0]}")
+        # no wall time here: a resumed run would overwrite it with its own, and the
+        # report must depend on the results alone (the command prints the time)
         lines += ["", "Cells: one value per job; `mean ± 95% CI` over folds and seeds where there are several.",
                   "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
                   "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
@@ -85,12 +87,12 @@ def report_markdown(df: pd.DataFrame, failed, wall_s=None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(out_dir, paths, report=None):
+def write_outputs(out_dir, paths):
     ok, failed = load_records(paths)
     df = summary_frame(ok)
     out_dir = Path(out_dir)
     atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
-    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, getattr(report, "wall_s", None)))
+    atomic_write_text(out_dir / "report.md", report_markdown(df, failed))
     if ok:
         from ._figures import make_figures
 
