@@ -14,7 +14,7 @@ import time
 import numba
 import numpy as np
 
-from pourbench.eval import dtw_matrix
+from pourbench.eval import dtw, dtw_matrix
 
 
 def series(n, seed=0):
@@ -39,10 +39,16 @@ def main(n=200):
     dtw_matrix(X[:3])  # compile
     cores = numba.config.NUMBA_NUM_THREADS
     t1 = timed(lambda: dtw_matrix(X, n_jobs=1))
+    D = dtw_matrix(X, n_jobs=cores)
+    rng = np.random.default_rng(1)
+    sample = rng.choice(iu[0].size, 400, replace=False)
+    ref = np.array([dtw(X[iu[0][k]], X[iu[1][k]]) for k in sample])
+    rel = np.abs(D[iu[0][sample], iu[1][sample]] - ref) / ref
     tn = timed(lambda: dtw_matrix(X, n_jobs=cores))
     print(f"{n} series, {cells / 1e9:.2f} G cells (upper triangle)")
     print(f"pourbench 1 core : {t1:7.2f} s  {t1 / cells * 1e9:.2f} ns/cell")
     print(f"pourbench {cores} cores: {tn:7.2f} s  speed-up {t1 / tn:.2f}x over 1 core")
+    print(f"values: max relative difference to the single-pair recursion (400 pairs): {rel.max():.1e}")
     try:
         from dtaidistance import dtw as dtai
 

@@ -2,7 +2,8 @@
 
 Compares, in this run and on one thread: the straightforward padded full batch
 (``buckets=1``), ``pack_padded_sequence`` (on a subset: it is very slow on CPU), and
-pourbench's length buckets; checks the losses agree.  Also prints the single-step
+pourbench's length buckets, with and without the harness's allocator setting
+(``retain_freed_memory``); checks the losses agree.  Also prints the single-step
 closed-loop latency (batch of 1) of a fitted ``lstm`` and ``gmr-ds``.
 
     python benchmarks/bench_lstm.py
@@ -13,6 +14,7 @@ import time
 import numpy as np
 import torch
 
+from pourbench._utils import retain_freed_memory
 from pourbench.data import split, synthetic_dataset
 from pourbench.methods import Contexts, get_method
 from pourbench.methods._lstm import LSTMGenerator, _make_net, train_network
@@ -65,6 +67,15 @@ def main():
         t_b, loss_b = epoch_time(x, y, L, buckets=b)
         same = np.allclose(loss_pad, loss_b, rtol=1e-4)
         print(f"  {b} length buckets: {t_b:.2f} s/epoch -> {t_pad / t_b:.2f}x faster; same losses: {same}")
+    t_default_alloc, loss_default_alloc = epoch_time(x, y, L, buckets=8)
+    kept = retain_freed_memory()
+    t_pad_kept, _ = epoch_time(x, y, L, buckets=1)
+    t_kept, loss_kept = epoch_time(x, y, L, buckets=8)
+    print(f"freed memory kept by the allocator ({'on' if kept else 'not available'}), as in the harness:")
+    print(f"  padded full batch {t_pad_kept:.2f} s/epoch; 8 buckets {t_kept:.2f} s/epoch -> "
+          f"{t_pad_kept / t_kept:.2f}x faster (same allocator), {t_pad / t_kept:.2f}x against the padded "
+          f"batch on the default allocator; 8 buckets {t_default_alloc / t_kept:.2f}x faster than on the "
+          f"default allocator, losses bitwise identical: {loss_kept == loss_default_alloc}")
     k = 100
     t_packed = packed_epoch(x[:k], y[:k], L[:k])
     t_small, _ = epoch_time(x[:k], y[:k], L[:k], buckets=1, epochs=2)

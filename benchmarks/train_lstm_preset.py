@@ -14,12 +14,14 @@ from pathlib import Path
 
 import torch
 
+from pourbench._utils import retain_freed_memory
 from pourbench.data import split, synthetic_dataset
 from pourbench.methods._lstm import LSTMGenerator
 
 
 def main(preset, out):
     torch.set_num_threads(1)
+    retain_freed_memory()  # as in the harness's workers
     out = Path(out)
     train, _ = split(synthetic_dataset(), "cup")
     t0 = time.perf_counter()

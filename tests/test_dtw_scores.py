@@ -102,4 +102,4 @@ def test_lock_step_kernel_with_uneven_schedules():
         for sub in (pairs[:3], pairs):  # fewer tasks than threads x lanes, and many
             got = dtw_pairs(X, sub, n_jobs=n_jobs)
             ref = [dtw(X[i], X[j]) for i, j in sub]
-            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+            assert np.array_equal(got, ref)  # the same operations in the same order, lane by lane

@@ -148,3 +148,65 @@ def test_learned_force_environment_run(bench_data, tmp_path):
     assert set(df.env) == {"frc"} and (df.metric == "pour_error_pct").sum() == 2
     # the frc network is trained once per (split, fold, seed) and shared by the methods
     assert len(list((tmp_path / "frc" / "cache").glob("frc-*.joblib"))) == 1
+
+
+def test_jobs_run_longest_first(bench_data):
+    from pourbench.data import load, split
+    from pourbench.eval._harness import _longest_first, plan_jobs
+
+    ds = load(bench_data)
+    specs = plan_jobs(ds, bench_data, ds.content_hash(), ["mean", "lstm"], SPLITS3, "default", 1, "smoke",
+                      "physics", "/tmp/unused", 1)
+    order = _longest_first(specs, ds)
+    assert sorted(order, key=id) == sorted(specs, key=id)
+    assert [s.method for s in order] == ["lstm"] * 3 + ["mean"] * 3
+    sizes = {s.split: split(ds, s.split, s.fold) for s in specs}
+    train_steps = [sizes[s.split][0].lengths.sum() for s in order[:3]]
+    test_steps = [sizes[s.split][1].lengths.sum() for s in order[3:]]
+    assert train_steps == sorted(train_steps, reverse=True)
+    assert test_steps == sorted(test_steps, reverse=True)
+
+
+def test_retained_freed_memory_is_reused():
+    # large blocks freed and allocated again: page faults on fresh pages only by default
+    code = """if True:
+        import resource, numpy as np
+        from pourbench._utils import retain_freed_memory
+        def faults():
+            r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            for _ in range(20):
+                a = np.ones(1 << 22)
+                del a
+            return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+        before = faults()
+        print(before, retain_freed_memory(), faults())
+    """
+    before, accepted, after = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                             check=True).stdout.split()
+    if accepted != "True":
+        pytest.skip("not glibc")
+    assert int(after) * 5 < int(before)
+
+
+def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, capsys):
+    import json
+
+    from pourbench.cli import main
+
+    out = tmp_path / "r"
+    assert main(["run", "--data", str(bench_data), "--methods", "mean,knn", "--splits", ",".join(SPLITS3),
+                 "--out", str(out), "--jobs", "1", "--profile", "--quiet"]) == 0
+    table = (out / "time_breakdown.md").read_text()
+    assert (out / "profile.txt").exists() and table in capsys.readouterr().out
+    rows = {line.split("|")[1].strip(): [float(c) for c in line.split("|")[2:-2]]
+            for line in table.splitlines() if line.startswith("| ") and not line.startswith("| method")}
+    walls = {"mean": 0.0, "knn": 0.0}
+    for p in (out / "jobs").glob("*.json"):
+        rec = json.loads(p.read_text())
+        walls[rec["method"]] += rec["wall_s"]
+        assert set(rec["timing"]) == {"fit_s", "rollout_s", "dtw_scores_s", "outcome_s"}
+    for name, wall in walls.items():
+        assert rows[name][-1] == pytest.approx(wall, abs=0.06)  # total column
+        assert sum(rows[name][:-1]) == pytest.approx(wall, abs=0.04)  # phases + other
+    assert rows["all"][-1] == pytest.approx(sum(walls.values()), abs=0.06)
+    assert "Parent process" in table and "jobs" in table

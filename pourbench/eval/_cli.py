@@ -32,7 +32,16 @@ def _cmd_run(args):
         stats_path = Path(out) / "profile.txt"
         with open(stats_path, "w") as fh:
             pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
-        print(f"profile (parent process; use --jobs 1 to see the jobs' own time): {stats_path}")
+        from ._report import load_records, time_breakdown
+
+        from .._utils import atomic_write_text
+
+        # jobs skipped as already done report the time they took when they ran
+        paths = [d["path"] for d in report.done] + list(report.skipped)
+        table = time_breakdown(load_records(paths)[0], report.phases)
+        atomic_write_text(Path(out) / "time_breakdown.md", table)
+        print(table)
+        print(f"cProfile of the parent process (use --jobs 1 to include the jobs' own calls): {stats_path}")
     print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
     if report.corrupt:

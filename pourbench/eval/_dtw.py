@@ -46,42 +46,46 @@ def _dtw_cost(a, b):
     return prev[m - 1] / (n + m)
 
 
-LANES = 8  # pairs advanced in lock-step: independent add-min chains (two AVX2 vectors); 8 measured best of 4/8/16
+LANES = 16  # pairs advanced in lock-step; measured (ns/cell, 1 core): 8 -> 0.84, 16 -> 0.33, 32 -> 0.30
 
 
 @numba.njit(cache=True, nogil=True, fastmath=False)
 def _dtw_lanes(a, B, m_lens, out, out_pos):
     """DTW of ``a`` against up to LANES series at once.
 
-    ``B (m_max, LANES)`` holds the series column-wise (padded past ``m_lens``); each
-    lane's recursion is the same as :func:`_dtw_cost`, and cells past a lane's own
-    length never feed cells before it, so the padding cannot change a result.
+    ``B (m_max * LANES,)`` holds the series interleaved (``B[j * LANES + k]`` is step
+    ``j`` of lane ``k``, padded past ``m_lens[k]``) so that the lane loop is one
+    contiguous SIMD run that the compiler vectorises; each lane's recursion is the same
+    as :func:`_dtw_cost`, operation for operation, and cells past a lane's own length
+    never feed cells before it, so the padding cannot change a result.
     """
     n = a.size
-    m = B.shape[0]
-    prev = np.empty((m, LANES))
-    cur = np.empty((m, LANES))
+    m = B.size // LANES
+    prev = np.empty(m * LANES)
+    cur = np.empty(m * LANES)
+    a0 = a[0]
     for k in range(LANES):
-        prev[0, k] = 2.0 * abs(a[0] - B[0, k])
+        prev[k] = 2.0 * abs(a0 - B[k])
     for j in range(1, m):
+        base = j * LANES
         for k in range(LANES):
-            prev[j, k] = prev[j - 1, k] + abs(a[0] - B[j, k])
+            prev[base + k] = prev[base - LANES + k] + abs(a0 - B[base + k])
     for i in range(1, n):
         ai = a[i]
         for k in range(LANES):
-            cur[0, k] = prev[0, k] + abs(ai - B[0, k])
+            cur[k] = prev[k] + abs(ai - B[k])
         for j in range(1, m):
+            base = j * LANES
             for k in range(LANES):
-                d = abs(ai - B[j, k])
-                diag = prev[j - 1, k] + 2.0 * d
-                h = cur[j - 1, k] + d
-                v = prev[j, k] + d
-                best = diag if diag < h else h
-                cur[j, k] = best if best < v else v
+                d = abs(ai - B[base + k])
+                diag = prev[base - LANES + k] + 2.0 * d
+                h = cur[base - LANES + k] + d
+                v = prev[base + k] + d
+                cur[base + k] = min(min(diag, h), v)
         prev, cur = cur, prev
     for k in range(LANES):
         if m_lens[k] > 0:
-            out[out_pos[k]] = prev[m_lens[k] - 1, k] / (n + m_lens[k])
+            out[out_pos[k]] = prev[(m_lens[k] - 1) * LANES + k] / (n + m_lens[k])
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -96,13 +100,14 @@ def _dtw_tasks(flat, offsets, lengths, task_row, task_cols, task_pos, out):
                 m = lengths[c]
         if m == 0:  # an empty slot that evens out the threads' chunks
             continue
-        B = np.zeros((m, LANES))
+        B = np.zeros(m * LANES)
         m_lens = np.zeros(LANES, dtype=np.int64)
         for k in range(LANES):
             c = task_cols[t, k]
             if c >= 0:
                 L = lengths[c]
-                B[:L, k] = flat[offsets[c]: offsets[c] + L]
+                for j in range(L):
+                    B[j * LANES + k] = flat[offsets[c] + j]
                 m_lens[k] = L
         _dtw_lanes(a, B, m_lens, out, task_pos[t])
 

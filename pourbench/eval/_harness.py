@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .._utils import atomic_path, atomic_write_text
+from .._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ..data import PourDataError, load, save, split, synthetic_dataset
 from ..data._splits import SPLITS, default_fold, folds
 from ._dtw import dtw_matrix
@@ -108,10 +108,11 @@ def force_model(out_dir, train, split_name, fold, seed, preset, dataset_hash, pr
     return model
 
 
-def _set_threads(n):
+def _configure_worker(n):
     import numba
     import torch
 
+    retain_freed_memory()
     torch.set_num_threads(max(1, n))
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
 
@@ -135,7 +136,7 @@ def run_job(spec: JobSpec) -> dict:
                                                     if k not in ("out_dir", "dataset_path", "threads")},
               "fold": list(spec.fold), "version": __version__, "units": UNITS}
     try:
-        _set_threads(spec.threads)
+        _configure_worker(spec.threads)
         ds = _dataset(spec.dataset_path)
         train, test = split(ds, spec.split, spec.fold)
         D_test = test_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
@@ -157,12 +158,16 @@ def run_job(spec: JobSpec) -> dict:
         if not np.isfinite(r.theta).all():
             raise FloatingPointError("generated trajectories contain NaN or inf")
         gen = r.theta_list()
+        t0 = time.perf_counter()
         D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
         h1 = h1_distances(D_test)
         edges = common_edges(h1)
         scores = histogram_scores(h1, D2.ravel(), edges)
         paired = np.diag(D2)
+        scoring_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
         out = outcome(test, r.theta, r.lengths, r.stopped)
+        outcome_s = time.perf_counter() - t0
         metrics = _summarise(scores, paired, out, r.lengths, test.lengths)
         bad = [k for k, v in metrics.items() if not np.isfinite(v)]
         if bad:
@@ -181,7 +186,7 @@ def run_job(spec: JobSpec) -> dict:
                       "generated": [np.round(gen[i], 2).tolist() for i in ex],
                       "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]},
             extra={"training_errors": getattr(method, "training_errors_", None)},
-            timing={"fit_s": fit_s, "rollout_s": rollout_s},
+            timing={"fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s, "outcome_s": outcome_s},
         )
     except Exception as exc:
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
@@ -221,6 +226,7 @@ class RunReport:
     failed: list = field(default_factory=list)
     corrupt: list = field(default_factory=list)
     wall_s: float = 0.0
+    phases: dict = field(default_factory=dict)  # the parent's own steps, seconds
 
     @property
     def ok(self) -> bool:
@@ -255,6 +261,7 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
+    phases = {}
     out = Path(out_dir or "results/default")
     out.mkdir(parents=True, exist_ok=True)
     for sp in splits:
@@ -274,6 +281,7 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
     else:
         ds_path = Path(data).resolve()
         ds = load(ds_path)
+    phases["dataset_s"] = time.perf_counter() - t0
     _check_dataset(ds, splits, fold_mode)
     dataset_hash = ds.content_hash()
     _DATASETS[str(ds_path)] = ds
@@ -300,18 +308,25 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
                 continue
         pending.append(spec)
     # h1 once per (split, fold), with every core, before the jobs fan out
+    t1 = time.perf_counter()
     for sp, fold in sorted({(s.split, s.fold) for s in pending}):
         test_matrix(out, ds, sp, fold, dataset_hash, n_jobs=os.cpu_count())
+    phases["test_dtw_s"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
     bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
-    for res in _execute(pending, jobs, backend, scheduler):
+    for res in _execute(_longest_first(pending, ds), jobs, backend, scheduler):
         (report.failed if res["status"] != "ok" else report.done).append(res)
         bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
         bar.update()
     bar.close()
-    report.wall_s = time.perf_counter() - t0
+    phases["jobs_s"] = time.perf_counter() - t1
     from ._report import write_outputs
 
+    t1 = time.perf_counter()
     write_outputs(out, [s.path for s in specs])
+    phases["report_figures_s"] = time.perf_counter() - t1
+    report.wall_s = time.perf_counter() - t0
+    report.phases = phases
     return report
 
 
@@ -330,6 +345,24 @@ def _check_dataset(ds, splits, fold_mode):
             split(ds, sp, fold)  # raises PourDataError for < 2 test trials or no training data
 
 
+def _longest_first(specs, ds):
+    """Jobs in the order that keeps every worker busy to the end (longest processing time
+    first): the LSTM's by the time steps it trains on (its fit dominates, ~80 % of a
+    default run), then the rest by the DTW cells of their test-vs-generated matrix.
+    """
+    sizes = {}
+    for s in specs:
+        if (s.split, s.fold) not in sizes:
+            train, test = split(ds, s.split, s.fold)
+            sizes[s.split, s.fold] = (float(train.lengths.sum()), float(test.lengths.sum()) ** 2)
+
+    def key(s):
+        train_steps, test_cells = sizes[s.split, s.fold]
+        return (s.method != "lstm", -(train_steps if s.method == "lstm" else test_cells))
+
+    return sorted(specs, key=key)
+
+
 def _execute(specs, jobs, backend, scheduler):
     if not specs:
         return
@@ -344,10 +377,8 @@ def _execute(specs, jobs, backend, scheduler):
         return
     from joblib import Parallel, delayed
 
-    # longest jobs first keeps both workers busy to the end
-    order = sorted(specs, key=lambda s: (s.method != "lstm", s.method != "gmr-ds"))
     yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-        delayed(run_job)(s) for s in order)
+        delayed(run_job)(s) for s in specs)
 
 
 def _execute_dask(specs, jobs, scheduler):
