@@ -32,9 +32,8 @@ def _cmd_run(args):
         stats_path = Path(out) / "profile.txt"
         with open(stats_path, "w") as fh:
             pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
-        from ._report import load_records, time_breakdown
-
         from .._utils import atomic_write_text
+        from ._report import load_records, time_breakdown
 
         # jobs skipped as already done report the time they took when they ran
         paths = [d["path"] for d in report.done] + list(report.skipped)

@@ -347,8 +347,8 @@ def _check_dataset(ds, splits, fold_mode):
 
 def _longest_first(specs, ds):
     """Jobs in the order that keeps every worker busy to the end (longest processing time
-    first): the LSTM's by the time steps it trains on (its fit dominates, ~80 % of a
-    default run), then the rest by the DTW cells of their test-vs-generated matrix.
+    first): the LSTM's by the time steps it trains on (its fit is ~70 % of a default
+    run's CPU time), then the rest by the DTW cells of their test-vs-generated matrix.
     """
     sizes = {}
     for s in specs:
