@@ -168,24 +168,33 @@ def test_jobs_run_longest_first(bench_data):
 
 
 def test_retained_freed_memory_is_reused():
-    # large blocks freed and allocated again: page faults on fresh pages only by default
+    # a large block: mmap'd and handed back on free by default; from the heap, and kept, after
     code = """if True:
-        import resource, numpy as np
+        import ctypes
         from pourbench._utils import retain_freed_memory
-        def faults():
-            r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-            for _ in range(20):
-                a = np.ones(1 << 22)
-                del a
-            return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
-        before = faults()
-        print(before, retain_freed_memory(), faults())
+        class MallInfo2(ctypes.Structure):
+            _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
+                                                       "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
+        libc = ctypes.CDLL(None)
+        libc.mallinfo2.restype = MallInfo2
+        libc.malloc.restype = ctypes.c_void_p
+        libc.free.argtypes = [ctypes.c_void_p]
+        def probe():
+            p = libc.malloc(64 << 20)
+            mmapped = libc.mallinfo2().hblkhd
+            libc.free(p)
+            return mmapped, libc.mallinfo2().fordblks
+        print(*probe(), retain_freed_memory(), *probe())
     """
-    before, accepted, after = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                             check=True).stdout.split()
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if res.returncode != 0 and "mallinfo2" in res.stderr:
+        pytest.skip("no glibc >= 2.33")
+    mmapped0, kept0, accepted, mmapped1, kept1 = res.stdout.split()
     if accepted != "True":
-        pytest.skip("not glibc")
-    assert int(after) * 5 < int(before)
+        pytest.skip("the allocator refused the settings")
+    size = 64 << 20
+    assert int(mmapped0) >= size and int(kept0) < size  # default: mapped, returned on free
+    assert int(mmapped1) < size and int(kept1) >= size  # retained: from the heap, kept after free
 
 
 def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, capsys):
