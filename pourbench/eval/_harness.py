@@ -109,6 +109,7 @@ def force_model(out_dir, train, split_name, fold, seed, preset, dataset_hash, pr
 
 
 def _configure_worker(n):
+    """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``)."""
     import numba
     import torch
 
