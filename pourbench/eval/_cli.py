@@ -29,11 +29,12 @@ def _cmd_run(args):
                            progress=not args.quiet)
     if args.profile:
         prof.disable()
-        stats_path = Path(out) / "profile.txt"
-        with open(stats_path, "w") as fh:
-            pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
-        from .._utils import atomic_write_text
+        from .._utils import atomic_path, atomic_write_text
         from ._report import load_records, time_breakdown
+
+        stats_path = Path(out) / "profile.txt"
+        with atomic_path(stats_path) as tmp, open(tmp, "w") as fh:
+            pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
 
         # jobs skipped as already done report the time they took when they ran
         paths = [d["path"] for d in report.done] + list(report.skipped)
@@ -76,7 +77,8 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--backend", choices=("loky", "dask"), default="loky")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
-    r.add_argument("--profile", action="store_true", help="write a cProfile of the run to OUT/profile.txt")
+    r.add_argument("--profile", action="store_true", help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
+                        "(OUT/profile.txt)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.set_defaults(func=_cmd_run)
     f = sub.add_parser("figures", help="regenerate figures from a results directory")

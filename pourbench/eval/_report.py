@@ -100,27 +100,25 @@ def write_outputs(out_dir, paths):
     return df
 
 
-TIMING_PHASES = ("fit_s", "rollout_s", "dtw_scores_s", "outcome_s")
-
-
 def time_breakdown(records, phases: dict | None = None) -> str:
     """Where a run's time went, as Markdown: the jobs' phases summed per method (CPU
-    seconds of the workers, from the job files) and the parent's own steps (wall).
-
-    Jobs written by an older version lack some phases; theirs count as "other".
+    seconds of the workers, from the job files' ``timing``) and the parent's own steps
+    (wall).  The columns are the phases the job files record; a job that lacks one
+    (written by an older version) counts that time as "other".
     """
+    columns = list(dict.fromkeys(k for r in records for k in r.get("timing", {})))
     rows = []
     for r in records:
         t = r.get("timing", {})
         wall = float(r.get("wall_s", 0.0))
-        parts = {k: float(t.get(k, 0.0)) for k in TIMING_PHASES}
+        parts = {k: float(t.get(k, 0.0)) for k in columns}
         rows.append({"method": r["method"], **parts, "other_s": max(wall - sum(parts.values()), 0.0),
                      "total_s": wall})
     lines = ["# where the time went", ""]
     if rows:
         df = pd.DataFrame(rows).groupby("method").sum().sort_values("total_s", ascending=False)
         grand = df.total_s.sum()
-        cols = list(TIMING_PHASES) + ["other_s", "total_s"]
+        cols = columns + ["other_s", "total_s"]
         lines += ["Jobs (seconds summed over each method's jobs; 'other' is loading, the split and "
                   "writing the result):", "",
                   "| method | " + " | ".join(c[:-2] for c in cols) + " | share |",
