@@ -8,18 +8,18 @@ import sys
 from pathlib import Path
 
 
-def _load_dataset(path, seed=0):
+def _load_dataset(path, seed=0, lab="v2"):
     from .data import load, synthetic_dataset
 
-    return synthetic_dataset(seed=seed) if path is None else load(path)
+    return synthetic_dataset(seed=seed, lab=lab) if path is None else load(path)
 
 
 def _cmd_data_generate(args):
     from .data import save, simulate_lab, write_raw_dir
 
-    ds, raws = simulate_lab(n_trials=args.n_trials, seed=args.seed, keep_raw=args.raw)
+    ds, raws = simulate_lab(n_trials=args.n_trials, seed=args.seed, keep_raw=args.raw, lab=args.lab)
     out = save(ds, args.out)
-    print(f"wrote {out} ({len(ds)} trials)")
+    print(f"wrote {out} ({len(ds)} trials, lab {ds.lab}, hash {ds.content_hash()})")
     if args.raw:
         raw_dir = Path(args.raw_out or Path(out).with_suffix("").as_posix() + "_raw")
         write_raw_dir(raws, raw_dir)
@@ -30,7 +30,7 @@ def _cmd_data_generate(args):
 def _cmd_data_describe(args):
     from .data._card import card_stats, format_card, plot_card
 
-    ds = _load_dataset(args.path, args.seed)
+    ds = _load_dataset(args.path, args.seed, args.lab)
     stats, seconds, peak = card_stats(ds)
     print(format_card(ds, stats))
     png = Path(args.plot)
@@ -58,6 +58,8 @@ def _cmd_methods(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .data._synthetic import LAB_VERSION, LAB_VERSIONS
+
     p = argparse.ArgumentParser(prog="pourbench", description="Benchmark of pouring trajectory generators.")
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -66,12 +68,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help="output .npz")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--n-trials", type=int, default=1138)
+    g.add_argument("--lab", choices=LAB_VERSIONS, default=LAB_VERSION,
+                   help="the lab's version: v2 (current) or v1 (the first lab, bit for bit, for comparison)")
     g.add_argument("--raw", action="store_true", help="also write the raw sensor streams (CSV)")
     g.add_argument("--raw-out", help="directory for the raw streams (default: OUT_raw/)")
     g.set_defaults(func=_cmd_data_generate)
     d = data.add_parser("describe", help="print the dataset card")
     d.add_argument("path", nargs="?", help="dataset (.npz, .npy, CSV dir or raw dir); default: synthetic")
     d.add_argument("--seed", type=int, default=0, help="seed of the synthetic dataset")
+    d.add_argument("--lab", choices=LAB_VERSIONS, default=LAB_VERSION, help="version of the synthetic lab")
     d.add_argument("--plot", default="results/dataset_card.png")
     d.add_argument("--json", help="also write the statistics as JSON")
     d.set_defaults(func=_cmd_data_describe)

@@ -49,6 +49,24 @@ class RaisesInFit(_Fake):
         raise RuntimeError("plugin exploded inside fit")
 
 
+class Spy(_Fake):
+    """Keeps what ``fit`` and ``reset`` were given, to check what a method can see."""
+
+    name = "spy"
+    seen = {}
+
+    def fit(self, train, seed=0):
+        Spy.seen["train"] = train
+        return super().fit(train, seed)
+
+    def reset(self, contexts):
+        Spy.seen["contexts"] = contexts
+        super().reset(contexts)
+
+    def _step(self):
+        return np.zeros(self.n), np.ones(self.n, bool)
+
+
 def register(monkeypatch, *names):
     """Make the named fakes available through the registry for one test."""
     from pathlib import Path
@@ -56,6 +74,6 @@ def register(monkeypatch, *names):
     from pourbench.methods import _registry
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
-    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit)}
+    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, Spy)}
     for name in names:
         monkeypatch.setitem(_registry.BUILTINS, name, f"tests.fakes:{classes[name]}")

@@ -108,12 +108,20 @@ def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
     assert (tmp_path / "loky" / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
 
 
-def test_bad_dataset_fails_before_work(tmp_path):
-    ds = simulate_lab(180, seed=2)[0]  # each combination once: the 3-way split has 1 test trial
-    p = save(ds, tmp_path / "d.npz")
-    from pourbench.data import PourDataError
+def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(tmp_path):
+    from pourbench.data import PourDataError, split
+    from pourbench.eval._harness import MIN_TEST_TRIALS, runnable_folds
 
-    with pytest.raises(PourDataError, match="at least 2"):
+    ds = simulate_lab(180, seed=2)[0]
+    m = ds.meta
+    default = ((m.cup == "cup3") & (m.container == "ctn4") & (m.material == "beans")).to_numpy()
+    ds = ds.subset(~default | (np.cumsum(default) <= 2))  # the default 3-way fold keeps 2 test trials
+    kept, notes = runnable_folds(ds, "cup+container+material", "all")
+    assert ("cup3", "ctn4", "beans") not in kept and any("cup3+ctn4+beans" in n for n in notes)
+    assert all(len(split(ds, "cup+container+material", f)[1]) >= MIN_TEST_TRIALS for f in kept)
+    assert len(kept) + len(notes) == 6 * 10 * 3
+    p = save(ds, tmp_path / "d.npz")
+    with pytest.raises(PourDataError, match="at least 3 test trials"):
         _run(p, tmp_path / "r", splits=["cup+container+material"])
     assert not (tmp_path / "r" / "jobs").exists()
 
@@ -219,3 +227,24 @@ def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, caps
         assert sum(rows[name][:-1]) == pytest.approx(wall, abs=0.04)  # phases + other
     assert rows["all"][-1] == pytest.approx(sum(walls.values()), abs=0.06)
     assert "Parent process" in table and "jobs" in table
+
+
+def test_methods_never_see_the_labs_ground_truth(bench_data, tmp_path, monkeypatch):
+    from dataclasses import fields
+
+    from pourbench.data import load
+    from pourbench.data._schema import RECORDED_META
+    from pourbench.sim import HIDDEN_FIELDS
+    from tests import fakes
+
+    fakes.register(monkeypatch, "spy")
+    rep = _run(bench_data, tmp_path / "r", methods=["spy"], splits=["cup"])
+    assert rep.ok
+    train = fakes.Spy.seen["train"]
+    full = load(bench_data)
+    assert set(full.meta.columns) > set(RECORDED_META) | set(HIDDEN_FIELDS) | {"v_poured_ml", "v_init_ml"}
+    # what fit receives holds the streams, z and the identities only
+    assert list(train.meta.columns) == list(RECORDED_META)
+    ctx = fakes.Spy.seen["contexts"]
+    assert {f.name for f in fields(ctx)} == {"z", "theta_1", "f_1", "t_max", "dt"}
+    assert ctx.z.shape[1] == 8

@@ -1,23 +1,64 @@
 import numpy as np
-import pandas as pd
 import pytest
 
 from pourbench.data import SPLITS, folds, split
 from pourbench.data._ingest import ingest, tilt_from_orientation, roll_for_tilt
-from pourbench.sim import MATERIALS, PhysicsEnv, PourParams, PourState, advance, cup_table, static_weight_lbf
+from pourbench.sim import PhysicsEnv, static_weight_lbf
 
 
-def test_default_dataset_counts(default_dataset):
+def test_default_dataset_is_designed_like_a_lab(default_dataset):
     ds = default_dataset
     m = ds.meta
-    assert len(ds) == 1138
+    assert len(ds) == 1138 and ds.lab == "v2"
     assert m.subject.nunique() == 3 and m.cup.nunique() == 6
     assert m.container.nunique() == 10 and m.material.nunique() == 3
     combos = m.groupby(["cup", "container", "material"]).size()
-    assert len(combos) == 180 and combos.min() >= 6
+    # not a balanced factorial: some combinations never recorded, uneven counts
+    assert 120 <= len(combos) < 180 and combos.max() >= 5 * combos.min()
+    assert m.subject.value_counts().max() > 1.3 * m.subject.value_counts().min()
     seconds = ds.lengths * ds.dt
     assert seconds.min() >= 3.0 and seconds.max() <= 12.0
     assert ds.as_array().shape == (1138, ds.t_max, 10)
+    # every element of a kind that is not held out is in every default split's training set
+    for name in SPLITS:
+        train, _ = split(ds, name)
+        for kind in ("cup", "container", "material"):
+            held = 1 if kind in name.split("+") else 0
+            assert train.meta[kind].nunique() == m[kind].nunique() - held
+
+
+def test_demonstrations_end_at_rest_upright(default_dataset):
+    ds = default_dataset
+    for th in ds.theta_list():
+        tail = th[-12:]  # the last 0.2 s
+        # still to the tracker's noise (0.01 deg per angle, through the orientation)
+        assert np.all(np.abs(tail) < 0.5) and np.ptp(tail) < 0.1
+    starts = ds.theta[:, 0]
+    assert starts.std() > 0.5  # theta_1 varies between trials
+
+
+def test_some_demonstrations_spill_and_amounts_vary_like_people(default_dataset):
+    m = default_dataset.meta
+    spilled = (m.v_spilled_ml > 0.5).mean()
+    assert 0.005 < spilled < 0.1
+    ratio = m.v_poured_ml / m.v_target_ml
+    q25, q75 = np.percentile(ratio, [25, 75])
+    assert q25 < 0.97 and q75 > 1.03 and 0.9 < np.median(ratio) < 1.1
+
+
+def test_lab_version_enters_the_hash(small_dataset):
+    ds = small_dataset
+    assert ds.lab == "v2"
+    unversioned = ds.subset(np.arange(len(ds)))
+    unversioned.lab = None
+    assert unversioned.content_hash() != ds.content_hash()
+
+
+@pytest.mark.slow
+def test_lab_v1_reproduces_the_first_dataset_bit_for_bit():
+    from pourbench.data import synthetic_dataset
+
+    assert synthetic_dataset(seed=0, lab="v1").content_hash() == "74357d82fa52e2cb"
 
 
 def test_granular_pours_start_at_larger_angles(default_dataset):
@@ -31,44 +72,13 @@ def test_granular_pours_start_at_larger_angles(default_dataset):
 def test_mass_is_conserved(small_dataset):
     ds = small_dataset
     m = ds.meta
-    lost_lbf = static_weight_lbf(m.v_poured_ml + m.v_spilled_ml) * ds.context[:, 7]
+    # the level readings weigh the batch's true (bulk) density, not the nominal one in z
+    lost_lbf = static_weight_lbf(m.v_poured_ml + m.v_spilled_ml) * m.rho_true
     diff = ds.context[:, 0] - ds.context[:, 2]
     # 500-sample means: noise ~ 4 mN / sqrt(500) per reading
     np.testing.assert_allclose(diff, lost_lbf, atol=2e-3)
     assert (m.v_poured_ml + m.v_spilled_ml <= m.v_init_ml + 1e-9).all()
-
-
-def test_no_flow_below_the_critical_angle():
-    meta = pd.DataFrame(dict(r_bottom_mm=[30.0] * 3, r_top_mm=[36.0] * 3, height_mm=[95.0] * 3,
-                             mass_g=[100.0] * 3, material=["water", "beans", "ice"],
-                             capacity_ml=[500.0] * 3, v_init_ml=[200.0] * 3, lever_m=[0.08] * 3,
-                             physics_seed=[1, 2, 3]))
-    params = PourParams.from_table(meta)
-    crit = cup_table(30, 36, 95).critical_angle(200e3)
-    for material_extra, i in ((0.0, 0), (MATERIALS["beans"].stability_deg, 1), (MATERIALS["ice"].stability_deg, 2)):
-        state = PourState.initial(params, 0.0)
-        for th in np.linspace(0, crit + material_extra - 0.5, 400):
-            advance(params, state, np.full(3, th), 1e-3)
-        assert state.volume[i] == pytest.approx(200e3)
-        for _ in range(1500):  # past the critical angle it flows (ice: whole chunks)
-            advance(params, state, np.full(3, crit + material_extra + 8), 1e-3)
-        assert state.volume[i] < 200e3 - 1e3
-
-
-def test_ice_leaves_in_chunks():
-    meta = pd.DataFrame(dict(r_bottom_mm=[30.0], r_top_mm=[36.0], height_mm=[95.0], mass_g=[100.0],
-                             material=["ice"], capacity_ml=[500.0], v_init_ml=[200.0], lever_m=[0.08],
-                             physics_seed=[7]))
-    params = PourParams.from_table(meta)
-    state = PourState.initial(params, 100.0)
-    drops = []
-    for _ in range(2000):
-        before = state.volume[0]
-        advance(params, state, np.array([100.0]), 1e-3)
-        if state.volume[0] < before:
-            drops.append(before - state.volume[0])
-    drops = np.array(drops) / 1000
-    assert len(drops) > 3 and drops.min() >= 8 - 1e-9 and drops.max() <= 15 + 1e-9
+    assert np.allclose(m.v_poured_ml + m.v_spilled_ml + m.v_final_ml, m.v_init_ml, rtol=1e-9)
 
 
 def test_replay_reproduces_demonstrations(small_dataset):
@@ -84,6 +94,19 @@ def test_replay_reproduces_demonstrations(small_dataset):
     assert np.median(np.abs(err[slow])) < 1e-3
     rel_rms = np.array([np.sqrt(np.mean((f[i, :L] - ds.force[i, :L]) ** 2)) for i, L in enumerate(ds.lengths)])
     assert np.median(rel_rms / ds.context[:, 0]) < 0.02
+
+
+def test_physics_env_replays_in_each_trials_hidden_conditions(small_dataset):
+    ds = small_dataset.subset(np.flatnonzero(small_dataset.meta.material == "water")[:10])
+    same = PhysicsEnv(ds, noise=False)
+    same.replay(ds.theta, ds.lengths)
+    np.testing.assert_allclose(same.poured_ml + same.spilled_ml, ds.meta.v_poured_ml + ds.meta.v_spilled_ml,
+                               rtol=0.03, atol=1.0)
+    other = ds.meta.copy()
+    other["discharge_coeff"] = other["discharge_coeff"] * 0.6
+    slower = PhysicsEnv(other, noise=False)
+    slower.replay(ds.theta, ds.lengths)
+    assert np.median(slower.poured_ml / same.poured_ml) < 0.95
 
 
 def test_generation_is_deterministic():

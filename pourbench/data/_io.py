@@ -58,6 +58,8 @@ def save(ds: PourDataset, path) -> Path:
     arrays = dict(theta=ds.theta, force=ds.force, lengths=ds.lengths, context=ds.context,
                   dt=np.array(ds.dt), format_version=np.array(_FORMAT_VERSION),
                   meta_columns=np.array(list(ds.meta.columns), dtype=str))
+    if ds.lab is not None:
+        arrays["lab"] = np.array(ds.lab)
     for col in ds.meta.columns:
         values = ds.meta[col].to_numpy()
         if values.dtype == object or pd.api.types.is_string_dtype(ds.meta[col]):
@@ -82,6 +84,7 @@ def _load_npz(path: Path) -> PourDataset:
         ds.theta, ds.force = z["theta"].astype(float), z["force"].astype(float)
         ds.lengths, ds.context = z["lengths"].astype(np.int64), z["context"].astype(float)
         ds.meta, ds.dt, ds.source = meta, float(z["dt"]), str(path)
+        ds.lab = str(z["lab"]) if "lab" in z.files else None
     validate(ds, file=path)
     return ds
 

@@ -12,6 +12,8 @@ DT = 1.0 / 60.0
 CONTEXT_FIELDS = ("f_init", "f_empty", "f_final", "d_cup", "h_cup", "d_ctn", "h_ctn", "rho")
 FEATURES = ("theta", "force") + CONTEXT_FIELDS  # the paper's a_t, in order
 IDENTITY_FIELDS = ("subject", "cup", "container", "material")
+# what a real lab records about a trial besides its streams and z: methods see only these
+RECORDED_META = ("trial_id",) + IDENTITY_FIELDS
 
 
 class PourDataError(ValueError):
@@ -47,6 +49,11 @@ class PourDataset:
         ground truth (volumes in mL, the cup's geometry, the container's capacity).
     dt : float
         Sampling interval (s).
+    source : str
+        Where the data came from (a path, or the synthetic lab's call).
+    lab : str or None
+        The synthetic lab's version that generated the data (``None`` for recorded data);
+        it enters :meth:`content_hash`, so results on different labs never mix.
     """
 
     theta: np.ndarray
@@ -56,6 +63,7 @@ class PourDataset:
     meta: pd.DataFrame
     dt: float = DT
     source: str = "<memory>"
+    lab: str | None = None
 
     def __post_init__(self):
         self.theta = np.asarray(self.theta, dtype=float)
@@ -91,7 +99,17 @@ class PourDataset:
         lengths = self.lengths[idx]
         t = int(lengths.max()) if lengths.size else 1
         return PourDataset(self.theta[idx, :t].copy(), self.force[idx, :t].copy(), lengths.copy(),
-                           self.context[idx].copy(), self.meta.iloc[idx].copy(), self.dt, self.source)
+                           self.context[idx].copy(), self.meta.iloc[idx].copy(), self.dt, self.source,
+                           self.lab)
+
+    def recorded(self) -> "PourDataset":
+        """A copy with only what a real lab records: streams, ``z`` and identities.
+
+        The synthetic lab's ground truth (true volumes, hidden conditions, the cup's
+        exact shape) is dropped; the harness fits every method on this view.
+        """
+        return PourDataset(self.theta.copy(), self.force.copy(), self.lengths.copy(), self.context.copy(),
+                           self.meta[list(RECORDED_META)].copy(), self.dt, self.source, self.lab)
 
     def padded(self, which: str = "theta", mode: str = "zero") -> np.ndarray:
         """A copy of ``theta`` or ``force`` padded with zeros or with each trial's last value."""
@@ -117,6 +135,9 @@ class PourDataset:
             h.update(np.ascontiguousarray(a).tobytes())
         for col in ("trial_id",) + IDENTITY_FIELDS:
             h.update("\x1f".join(map(str, self.meta[col])).encode())
+        # lab v1 predates versioning: its hash stays what it always was
+        if self.lab not in (None, "v1"):
+            h.update(f"lab={self.lab}".encode())
         return h.hexdigest()[:16]
 
     def __repr__(self) -> str:

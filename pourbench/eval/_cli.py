@@ -42,6 +42,8 @@ def _cmd_run(args):
         atomic_write_text(Path(out) / "time_breakdown.md", table)
         print(table)
         print(f"cProfile of the parent process (use --jobs 1 to include the jobs' own calls): {stats_path}")
+    for note in report.notes:
+        print(f"pourbench: note: {note}")
     print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
     if report.corrupt:

@@ -28,7 +28,8 @@ from ._dtw import dtw_matrix
 from ._outcome import outcome
 from ._scores import common_edges, h1_distances, histogram, histogram_scores
 
-DEFAULT_METHODS = ("lstm", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean")
+DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean")
+MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
 N_EXAMPLES = 6
 UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
          "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
@@ -143,7 +144,8 @@ def run_job(spec: JobSpec) -> dict:
         D_test = test_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
         method = get_method(spec.method, **spec.params)
         t0 = time.perf_counter()
-        method.fit(train, seed=spec.seed)
+        # methods see what a real lab records, never the synthetic lab's ground truth
+        method.fit(train.recorded(), seed=spec.seed)
         fit_s = time.perf_counter() - t0
         if spec.env == "physics":
             env = PhysicsEnv(test, noise=True, seed=spec.seed)
@@ -226,12 +228,32 @@ class RunReport:
     skipped: list = field(default_factory=list)
     failed: list = field(default_factory=list)
     corrupt: list = field(default_factory=list)
+    notes: list = field(default_factory=list)  # folds skipped, and why
     wall_s: float = 0.0
     phases: dict = field(default_factory=dict)  # the parent's own steps, seconds
 
     @property
     def ok(self) -> bool:
         return not self.failed
+
+
+def runnable_folds(dataset, split_name, fold_mode):
+    """The folds of ``split_name`` to run, and a note for each one skipped.
+
+    ``fold_mode`` is ``"default"`` (the paper's held-out elements) or ``"all"``; a fold
+    whose test set would hold fewer than :data:`MIN_TEST_TRIALS` trials, or that leaves
+    no training trial, is skipped.
+    """
+    candidates = [default_fold(split_name, dataset)] if fold_mode == "default" else folds(split_name, dataset)
+    kept, notes = [], []
+    for fold in candidates:
+        try:
+            split(dataset, split_name, fold, min_test=MIN_TEST_TRIALS)
+        except PourDataError as exc:
+            notes.append(f"skipped {split_name} fold {'+'.join(fold)}: {exc.args[0].split(': ', 1)[-1]}")
+            continue
+        kept.append(tuple(fold))
+    return kept, notes
 
 
 def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out_dir,
@@ -247,8 +269,7 @@ def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, s
             params.setdefault("progress", False)
         config = get_method(name, **params).config()
         for sp in splits:
-            fold_list = [default_fold(sp, dataset)] if fold_mode == "default" else folds(sp, dataset)
-            for fold in fold_list:
+            for fold in runnable_folds(dataset, sp, fold_mode)[0]:
                 for seed in range(seeds):
                     specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
                                          str(dataset_path), dataset_hash, str(out_dir), threads))
@@ -283,13 +304,13 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
         ds_path = Path(data).resolve()
         ds = load(ds_path)
     phases["dataset_s"] = time.perf_counter() - t0
-    _check_dataset(ds, splits, fold_mode)
+    notes = _check_dataset(ds, splits, fold_mode)
     dataset_hash = ds.content_hash()
     _DATASETS[str(ds_path)] = ds
     threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
     specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
                       threads, method_params)
-    report = RunReport(out)
+    report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
         leftover.unlink(missing_ok=True)
@@ -331,8 +352,11 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
     return report
 
 
-def _check_dataset(ds, splits, fold_mode):
-    """Everything that would make jobs fail for the data's sake, before any work starts."""
+def _check_dataset(ds, splits, fold_mode) -> list:
+    """Everything that would make jobs fail for the data's sake, before any work starts.
+
+    Returns the notes of the folds that will be skipped.
+    """
     from ..sim import PourParams
 
     PourParams.from_table(ds.meta)  # ground truth for the physics environment
@@ -340,10 +364,14 @@ def _check_dataset(ds, splits, fold_mode):
         if col not in ds.meta.columns:
             raise PourDataError("outcome metrics need the demonstrations' poured volume", file=ds.source,
                                 field=col)
+    notes = []
     for sp in splits:
-        fold_list = [default_fold(sp, ds)] if fold_mode == "default" else folds(sp, ds)
-        for fold in fold_list:
-            split(ds, sp, fold)  # raises PourDataError for < 2 test trials or no training data
+        kept, skipped = runnable_folds(ds, sp, fold_mode)
+        notes += skipped
+        if not kept:
+            raise PourDataError(f"split {sp!r} has no fold with at least {MIN_TEST_TRIALS} test trials and "
+                                "some training trials", file=ds.source, field=sp)
+    return notes
 
 
 def _longest_first(specs, ds):

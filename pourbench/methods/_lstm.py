@@ -6,9 +6,13 @@ state computed from the first input: ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``.
 * ``vel``: ``[theta_t, f_t, z] -> omega_t = theta_{t+1} - theta_t``; loss: mean over
   trials of each trial's mean squared error over its ``T_i - 1`` steps (masked by length).
 * ``stp``: same input -> softmax over {continue, stop}; cross-entropy over each trial's
-  ``T_i`` steps.  **Stop label**: 1 for the last ``stop_window`` steps of each
-  demonstration (default 6 steps = 0.1 s, when the cup is back upright and still),
-  0 before; a single-step label would leave one positive per ~400 negatives.
+  ``T_i`` steps.  **Stop label** (:func:`stop_labels`): 1 once the pour is over -- over
+  the demonstration's final rest, the trailing steps where the cup stays within
+  ``REST_DEG`` of where it was set down (in lab v2 a person holds the cup still, upright,
+  for 0.25-0.5 s before the recording ends) -- and at least the last ``stop_window``
+  steps; 0 before.  A single-step label would leave one positive per ~400 negatives, and a
+  fixed window at the very end of lab v1's demonstrations sat where the cup was still
+  moving, so ``stp`` learned "theta went negative" instead of "the pour is over".
 * ``frc``: ``[theta_t, z] -> f_t``; loss as for ``vel`` over ``T_i`` steps.
 
 Inputs are standardised with the training set's statistics (stored with the model);
@@ -136,6 +140,22 @@ def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: flo
     return TrainingLog(losses, time.perf_counter() - t0)
 
 
+REST_DEG = 0.5
+
+
+def stop_labels(theta: np.ndarray, lengths: np.ndarray, min_window: int) -> np.ndarray:
+    """Stop labels ``(n, T)``: 1 over each trial's final rest (see the module docstring)."""
+    n, T = theta.shape
+    t = np.arange(T)[None, :]
+    valid = t < lengths[:, None]
+    final = theta[np.arange(n), lengths - 1][:, None]
+    moving = valid & (np.abs(theta - final) > REST_DEG)
+    # the first step after the last one that moved
+    last_move = np.where(moving.any(1), T - 1 - np.argmax(moving[:, ::-1], axis=1), -1)
+    start = np.minimum(last_move + 1, lengths - min_window)
+    return ((t >= start[:, None]) & valid).astype(np.int64)
+
+
 class LSTMGenerator(TrajectoryGenerator):
     """The paper's system (``vel`` + ``stp``, and ``frc`` for the learned environment).
 
@@ -148,7 +168,8 @@ class LSTMGenerator(TrajectoryGenerator):
     hidden : int
         LSTM units (the paper: 16).
     stop_window : int
-        Steps at the end of each demonstration labelled "stop".
+        The fewest steps at the end of each demonstration labelled "stop" (the label
+        covers the whole final rest when that is longer).
     train_frc : bool
         Also train ``frc`` (needed for :meth:`force_env`).
     progress : bool
@@ -209,7 +230,7 @@ class LSTMGenerator(TrajectoryGenerator):
         x_frc = torch.tensor(self._inputs(theta0, None, z, with_force=False), dtype=f32)
         y_vel = np.zeros_like(th)
         y_vel[:, :-1] = np.where(omega_valid, omega, 0.0) / self.omega_std_
-        y_stp = ((np.arange(train.t_max)[None, :] >= (L - self.stop_window)[:, None]) & valid).astype(np.int64)
+        y_stp = stop_labels(th, L, self.stop_window)
         y_frc = (force0 - self.f_mean_) / self.f_std_
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(3)]
         jobs = [("vel", x_zero, y_vel, L - 1, "regression", 1), ("stp", x_last, y_stp, L, "classification", 2),

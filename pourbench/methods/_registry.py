@@ -23,6 +23,7 @@ BUILTINS = {
     "fpca": "pourbench.methods._pouring:FPCAGenerator",
     "knn": "pourbench.methods._pouring:KNNGenerator",
     "mean": "pourbench.methods._pouring:MeanGenerator",
+    "force-servo": "pourbench.methods._force_servo:ForceServo",
 }
 
 

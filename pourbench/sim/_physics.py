@@ -2,22 +2,34 @@
 
 Free functions over a :class:`PourState`; both the synthetic lab (which drives it with
 the demonstrators at 1 kHz) and :class:`~pourbench.sim.PhysicsEnv` (which drives it with
-a generated rotation) use exactly this code.
+a generated rotation) use exactly this code, with each trial's hidden conditions
+(:data:`HIDDEN_FIELDS`) taken from its ground truth.
 Units: mm, mm^3, s, degrees; forces in newtons inside, lbf at the sensor's output.
+The model is described in ``docs/design.md`` ("The lab's physics").
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ._geometry import G_MM, StackedTables, cup_table, weir_flow
+from ._geometry import G_MM, StackedTables, cup_table, opening_flow
 from ._materials import MATERIALS
 
 N_PER_LBF = 4.4482216152605
 G_SI = G_MM / 1000.0
 MAX_CHUNKS = 256
+CHUNK_SECONDS = (0.05, 0.10)  # a piece of ice takes this long to slide over the lip
+STREAM_WIDTH_MM = 6.0  # the stream's landing spot is this wide (caught fraction ramps over it)
+_SLIDE_SPEED = np.sqrt(2.0 * G_MM * 10.0)  # mm/s, a chunk leaving with no liquid head
+
+REQUIRED_FIELDS = ("r_bottom_mm", "r_top_mm", "height_mm", "mass_g", "material", "capacity_ml",
+                   "v_init_ml", "lever_m", "physics_seed")
+# ground truth a method never sees; data without it (lab v1, real data) gets the nominal
+# material, a wetted lip and a container that catches every drop
+HIDDEN_FIELDS = ("rho_true", "discharge_coeff", "repose_deg", "stability_deg", "wet_head_mm",
+                 "chunk_ml_min", "chunk_ml_max", "catch_radius_mm", "aim_mm", "drop_mm")
 
 
 @dataclass
@@ -28,13 +40,18 @@ class PourParams:
     cup_index: np.ndarray
     rim_radius_mm: np.ndarray
     cup_mass_g: np.ndarray
-    rho: np.ndarray
+    rho: np.ndarray  # true (bulk) density relative to water
     discharge_coeff: np.ndarray
     repose_deg: np.ndarray
     stability_deg: np.ndarray
+    wet_head_mm: np.ndarray  # head a dry lip's meniscus holds back before the first drop
     chunked: np.ndarray
     chunk_sizes_mm3: np.ndarray  # (n, MAX_CHUNKS)
+    chunk_seconds: np.ndarray  # (n, MAX_CHUNKS)
     capacity_mm3: np.ndarray
+    catch_radius_mm: np.ndarray  # the container's opening catches a stream within this radius
+    aim_mm: np.ndarray  # where the lip is held, relative to the opening's centre, along the pour
+    drop_mm: np.ndarray  # height of the lip above the container's rim
     lever_m: np.ndarray
     v_init_mm3: np.ndarray
 
@@ -45,9 +62,7 @@ class PourParams:
     @classmethod
     def from_table(cls, meta) -> "PourParams":
         """Build from a metadata table with the synthetic lab's ground-truth columns."""
-        required = ["r_bottom_mm", "r_top_mm", "height_mm", "mass_g", "material",
-                    "capacity_ml", "v_init_ml", "lever_m", "physics_seed"]
-        missing = [c for c in required if c not in meta.columns]
+        missing = [c for c in REQUIRED_FIELDS if c not in meta.columns]
         if missing:
             raise ValueError(
                 "the physics environment needs the synthetic lab's ground truth; "
@@ -59,23 +74,38 @@ class PourParams:
         tables = StackedTables([cup_table(*g) for g in uniq])
         mats = [MATERIALS[m] for m in meta["material"]]
         n = len(meta)
-        chunks = np.full((n, MAX_CHUNKS), np.inf)
-        for i, (mat, seed) in enumerate(zip(mats, meta["physics_seed"])):
-            if mat.chunk_ml is not None:
-                rng = np.random.default_rng(int(seed))
-                chunks[i] = rng.uniform(*mat.chunk_ml, MAX_CHUNKS) * 1000.0
+
+        def column(name, nominal):
+            if name in meta.columns:
+                return meta[name].to_numpy(float)
+            return np.array([nominal(m) for m in mats], float)
+
+        lo = column("chunk_ml_min", lambda m: m.chunk_ml[0] if m.chunk_ml else np.inf)
+        hi = column("chunk_ml_max", lambda m: m.chunk_ml[1] if m.chunk_ml else np.inf)
+        chunked = np.isfinite(lo)
+        sizes = np.full((n, MAX_CHUNKS), np.inf)
+        seconds = np.full((n, MAX_CHUNKS), CHUNK_SECONDS[0])
+        for i in np.flatnonzero(chunked):
+            rng = np.random.default_rng(int(meta["physics_seed"].iloc[i]))
+            sizes[i] = rng.uniform(lo[i], hi[i], MAX_CHUNKS) * 1000.0
+            seconds[i] = rng.uniform(*CHUNK_SECONDS, MAX_CHUNKS)
         return cls(
             tables=tables,
             cup_index=np.array([index[g] for g in geoms], dtype=np.intp),
             rim_radius_mm=meta["r_top_mm"].to_numpy(float),
             cup_mass_g=meta["mass_g"].to_numpy(float),
-            rho=np.array([m.rho for m in mats]),
-            discharge_coeff=np.array([m.discharge_coeff for m in mats]),
-            repose_deg=np.array([m.repose_deg for m in mats]),
-            stability_deg=np.array([m.stability_deg for m in mats]),
-            chunked=np.array([m.chunk_ml is not None for m in mats]),
-            chunk_sizes_mm3=chunks,
+            rho=column("rho_true", lambda m: m.rho),
+            discharge_coeff=column("discharge_coeff", lambda m: m.discharge_coeff),
+            repose_deg=column("repose_deg", lambda m: m.repose_deg),
+            stability_deg=column("stability_deg", lambda m: m.stability_deg),
+            wet_head_mm=column("wet_head_mm", lambda m: 0.0),
+            chunked=chunked,
+            chunk_sizes_mm3=sizes,
+            chunk_seconds=seconds,
             capacity_mm3=meta["capacity_ml"].to_numpy(float) * 1000.0,
+            catch_radius_mm=column("catch_radius_mm", lambda m: np.inf),
+            aim_mm=column("aim_mm", lambda m: 0.0),
+            drop_mm=column("drop_mm", lambda m: 40.0),
             lever_m=meta["lever_m"].to_numpy(float),
             v_init_mm3=meta["v_init_ml"].to_numpy(float) * 1000.0,
         )
@@ -88,67 +118,101 @@ class PourState:
     theta: np.ndarray  # deg
     omega: np.ndarray  # deg/s
     alpha: np.ndarray  # deg/s^2
-    volume: np.ndarray  # mm^3 still in the cup (chunks waiting at the lip included)
-    pending: np.ndarray  # mm^3 that has flowed to the lip but not yet left as a chunk
+    volume: np.ndarray  # mm^3 still in the cup (pieces waiting at or sliding over the lip included)
+    pending: np.ndarray  # mm^3 that has reached the lip but not yet left as a piece
+    transit: np.ndarray  # mm^3 of the piece now sliding over the lip
+    transit_rate: np.ndarray  # mm^3/s at which it slides off
     flowing: np.ndarray  # granular media: avalanche in progress
+    wet: np.ndarray  # the lip has been wetted (the first drop has left)
     chunk_count: np.ndarray
     outflow: np.ndarray  # mm^3/s that left the cup during the last step
-    in_container: np.ndarray = field(default=None)
-    spilled: np.ndarray = field(default=None)
+    jet_speed: np.ndarray  # mm/s of what left
+    in_container: np.ndarray
+    spilled: np.ndarray
 
     @classmethod
     def initial(cls, params: PourParams, theta0) -> "PourState":
         n = params.n
         z = np.zeros(n)
         return cls(theta=np.broadcast_to(np.asarray(theta0, float), (n,)).copy(), omega=z.copy(),
-                   alpha=z.copy(), volume=params.v_init_mm3.copy(), pending=z.copy(),
-                   flowing=np.zeros(n, bool), chunk_count=np.zeros(n, np.intp),
-                   outflow=z.copy(), in_container=z.copy(), spilled=z.copy())
+                   alpha=z.copy(), volume=params.v_init_mm3.copy(), pending=z.copy(), transit=z.copy(),
+                   transit_rate=z.copy(), flowing=np.zeros(n, bool), wet=params.wet_head_mm <= 0,
+                   chunk_count=np.zeros(n, np.intp), outflow=z.copy(), jet_speed=z.copy(),
+                   in_container=z.copy(), spilled=z.copy())
 
 
-def _excess(params: PourParams, free_volume, theta_eff):
-    v_max, area = params.tables.lookup(params.cup_index, theta_eff)
-    return free_volume - v_max, area
+def _landing_caught(params: PourParams, speed_mm_s, theta_deg):
+    """Fraction of what leaves now that lands inside the container's opening.
+
+    The stream leaves horizontally over the lip below 90 deg and along the cup's axis past
+    it; it falls ``drop_mm`` to the rim, thrown forward by its horizontal speed, and lands
+    ``aim_mm`` plus that throw from the opening's centre.
+    """
+    th = np.radians(theta_deg)
+    horizontal = speed_mm_s * np.where(theta_deg < 90.0, 1.0, np.sin(th))
+    throw = horizontal * np.sqrt(2.0 * params.drop_mm / G_MM)
+    offset = np.abs(params.aim_mm + throw)
+    return np.clip((params.catch_radius_mm - offset) / STREAM_WIDTH_MM + 0.5, 0.0, 1.0)
 
 
 def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
     """Move every cup to ``theta_new`` over ``dt`` seconds and let material flow.
 
     Updates ``state`` in place (it is the simulator's own state, never a caller's data).
+    Volume is conserved exactly: what leaves the cup lands in the container or is spilled.
     """
     theta_new = np.asarray(theta_new, dtype=float)
     omega = (theta_new - state.theta) / dt
     state.alpha = (omega - state.omega) / dt
     state.omega = omega
     state.theta = theta_new.copy()
+    tables, cup = params.tables, params.cup_index
 
-    free = state.volume - state.pending
+    held = state.volume - state.transit  # what is still on the cup's side of the lip
+    free = held - state.pending
     # granular media hold until the surface reaches the angle of maximal stability and
     # then flow down to the angle of repose (hysteresis); a liquid has both at zero
-    ex_start, _ = _excess(params, free, theta_new - params.stability_deg)
-    state.flowing |= ex_start > 0
-    ex_run, area = _excess(params, free, theta_new - params.repose_deg)
-    state.flowing &= ex_run > 0
-    excess = np.where(state.flowing, np.maximum(ex_run, 0.0), 0.0)
-    head = excess / area
-    q = weir_flow(head, params.rim_radius_mm, theta_new - params.repose_deg, params.discharge_coeff)
-    out = np.minimum(q * dt, excess)
+    run_tilt = theta_new - params.repose_deg
+    start_level = tables.surface_level(cup, theta_new - params.stability_deg, free)
+    state.flowing |= start_level > 0
+    level = tables.surface_level(cup, run_tilt, free)
+    state.flowing &= level > 0
+    # a dry lip's meniscus holds the liquid back until the head exceeds it (capillarity)
+    state.wet |= level > params.wet_head_mm
+    go = state.flowing & state.wet
+    q, jet = opening_flow(np.where(go, level, 0.0), params.rim_radius_mm, run_tilt)
+    above_lip = np.maximum(held - tables.retained(cup, run_tilt), 0.0)
+    # pieces waiting at the lip slide back when the tilt no longer holds them there
+    state.pending = np.minimum(state.pending, above_lip)
+    out = np.where(go, np.minimum(params.discharge_coeff * q * dt, np.maximum(above_lip - state.pending, 0.0)), 0.0)
 
-    # chunky material: flow collects at the lip and leaves as whole pieces
     leave = np.where(params.chunked, 0.0, out)
-    state.pending = state.pending + np.where(params.chunked, out, 0.0)
+    speed = np.where(params.chunked, np.maximum(jet, _SLIDE_SPEED), jet)
     if params.chunked.any():
+        # chunky material collects at the lip; whole pieces tip over and slide off in
+        # 50-100 ms each; the last piece goes whatever its size once nothing else is left
+        state.pending = state.pending + np.where(params.chunked, out, 0.0)
         idx = np.minimum(state.chunk_count, MAX_CHUNKS - 1)
-        size = params.chunk_sizes_mm3[np.arange(params.n), idx]
-        release = params.chunked & (state.pending >= size)
-        leave = leave + np.where(release, size, 0.0)
-        state.pending = state.pending - np.where(release, size, 0.0)
-        state.chunk_count = state.chunk_count + release
+        rows = np.arange(params.n)
+        size = params.chunk_sizes_mm3[rows, idx]
+        last = (held - state.pending) <= 1e-6
+        start = params.chunked & (state.transit <= 0) & (
+            (state.pending >= size) | (last & (state.pending > 0)))
+        piece = np.where(start, np.minimum(size, state.pending), 0.0)
+        state.pending = state.pending - piece
+        state.transit = state.transit + piece
+        state.transit_rate = np.where(start, piece / params.chunk_seconds[rows, idx], state.transit_rate)
+        state.chunk_count = state.chunk_count + start
+        slide = np.where(params.chunked, np.minimum(state.transit, state.transit_rate * dt), 0.0)
+        state.transit = state.transit - slide
+        leave = leave + slide
     state.volume = state.volume - leave
     state.outflow = leave / dt
+    state.jet_speed = np.where(leave > 0, speed, 0.0)
 
+    caught = leave * _landing_caught(params, state.jet_speed, theta_new)
     room = np.maximum(params.capacity_mm3 - state.in_container, 0.0)
-    kept = np.minimum(leave, room)
+    kept = np.minimum(caught, room)
     state.in_container = state.in_container + kept
     state.spilled = state.spilled + (leave - kept)
 
@@ -156,11 +220,13 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
 def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -> np.ndarray:
     """Force (N) that the wrist sensor applies to the cup, in the sensor frame.
 
-    ``F = m (a_com - g) + F_jet``: the mass of cup and content, the acceleration of the
-    centre of mass swinging about the wrist at ``lever_m``, and the reaction of the
-    outflowing jet.  Returns shape (n, 3); the sensor's x axis points to the lip.
-    ``omega``/``alpha`` (deg/s, deg/s^2) override the state's own rates, for callers that
-    know the motion only at a coarser clock than the physics step.
+    ``F = m (a_com - g) + mdot v d``: the mass of cup and content, the acceleration of the
+    centre of mass swinging about the wrist at ``lever_m``, and the momentum the
+    outflow carries away at its own exit speed ``v`` along its direction ``d``
+    (horizontal over the lip below 90 deg, along the cup's axis past it).  Returns shape
+    (n, 3); the sensor's x axis points to the lip.  ``omega``/``alpha`` (deg/s, deg/s^2)
+    override the state's own rates, for callers that know the motion only at a coarser
+    clock than the physics step.
     """
     th = np.radians(state.theta)
     w = np.radians(state.omega if omega is None else omega)
@@ -172,12 +238,11 @@ def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -
     az = L * (-a * np.cos(th) + w * w * np.sin(th))
     fx_w = mass * ax
     fz_w = mass * (az + G_SI)
-    # jet: mass flow leaves over the lip with speed ~ sqrt(2 g h); its reaction pushes
-    # the cup back, so the sensor must push along the lip direction (cos th, -sin th)
     mdot = params.rho * state.outflow / 1e6  # kg/s
-    lip_speed = 0.3  # m/s, typical for heads of a few mm
-    fx_w = fx_w + mdot * lip_speed * np.cos(th)
-    fz_w = fz_w - mdot * lip_speed * np.sin(th)
+    push = mdot * state.jet_speed / 1000.0  # N
+    past = state.theta >= 90.0
+    fx_w = fx_w + push * np.where(past, np.sin(th), 1.0)
+    fz_w = fz_w + push * np.where(past, np.cos(th), 0.0)
     # rotate into the sensor frame (tilted by th about the y axis)
     fx = np.cos(th) * fx_w - np.sin(th) * fz_w
     fz = np.sin(th) * fx_w + np.cos(th) * fz_w

@@ -1,0 +1,12 @@
+"""The synthetic lab as it was before lab v2, frozen so that ``--lab v1`` reproduces it.
+
+Do not edit these modules: they regenerate the v1 default dataset bit for bit (content
+hash ``74357d82fa52e2cb``), bugs included -- its flow freezes past ~86 deg of effective
+tilt, ice chunks leave in one step, the jet's speed is a constant and the demonstrators
+read the exact outflow (see ``docs/design.md``, "Lab versions").  They exist for
+comparison only; every other part of pourbench uses the current lab (``pourbench.sim``).
+"""
+
+from ._synthetic import simulate_lab
+
+__all__ = ["simulate_lab"]
