@@ -19,6 +19,12 @@ def small_dataset(small_lab):
     return small_lab[0]
 
 
+@pytest.fixture(scope="session")
+def bench_dataset():
+    """360 trials for the harness and reliability tests (a few splits' worth of test trials)."""
+    return simulate_lab(n_trials=360, seed=8)[0]
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _single_torch_thread():
     # two cores: torch's own thread pool fights pytest-spawned work and the harness' workers

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pourbench.data import PourDataset, simulate_lab
+from pourbench.data import PourDataset
 from pourbench.data._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure,
                                   first_half_force, format_card, plot_card, realism_stats)
 
@@ -81,8 +81,8 @@ def copies_and_noise():
 
 
 @pytest.fixture(scope="module")
-def small_lab_card():
-    ds = simulate_lab(n_trials=180, seed=3)[0]
+def small_lab_card(small_dataset):
+    ds = small_dataset
     stats, seconds, peak = card_stats(ds)
     return ds, stats, seconds, peak
 

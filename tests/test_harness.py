@@ -9,16 +9,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pourbench.data import save, simulate_lab
+from pourbench.data import save
 from pourbench.eval._harness import read_job, run_benchmark
 
 SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
 
 
 @pytest.fixture(scope="module")
-def bench_data(tmp_path_factory):
-    ds = simulate_lab(360, seed=8)[0]
-    return save(ds, tmp_path_factory.mktemp("data") / "d.npz")
+def bench_data(bench_dataset, tmp_path_factory):
+    return save(bench_dataset, tmp_path_factory.mktemp("data") / "d.npz")
 
 
 def _run(data, out, **kw):
@@ -108,11 +107,11 @@ def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
     assert (tmp_path / "loky" / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
 
 
-def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(tmp_path):
+def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(small_dataset, tmp_path):
     from pourbench.data import PourDataError, split
     from pourbench.eval._harness import MIN_TEST_TRIALS, runnable_folds
 
-    ds = simulate_lab(180, seed=2)[0]
+    ds = small_dataset
     m = ds.meta
     default = ((m.cup == "cup3") & (m.container == "ctn4") & (m.material == "beans")).to_numpy()
     ds = ds.subset(~default | (np.cumsum(default) <= 2))  # the default 3-way fold keeps 2 test trials
@@ -141,9 +140,11 @@ def test_outcome_of_replayed_demonstrations_is_their_own(bench_data):
 
     _, test = split(load(bench_data), "cup+material")
     out = outcome(test, test.theta, test.lengths, np.ones(len(test), bool))
+    spilled = out["spill_ml"] > 1e-6
     # replaying a demonstration pours what it poured: within 2 % for nearly all trials
     assert np.mean(np.abs(out["pour_error_pct"]) < 2.0) > 0.9
-    assert out["success"].mean() > 0.9
+    # a demonstration that spilled is never a success; the others all are
+    assert not out["success"][spilled].any() and out["success"][~spilled].mean() > 0.95
     # the outcome of a trial does not depend on the rest of its batch
     one = outcome(test.subset([0]), test.theta[:1], test.lengths[:1], np.ones(1, bool))
     assert one["poured_ml"][0] == out["poured_ml"][0]

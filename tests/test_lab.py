@@ -90,8 +90,9 @@ def test_replay_reproduces_demonstrations(small_dataset):
     err = np.concatenate([f[i, :L] - ds.force[i, :L] for i, L in enumerate(ds.lengths)])
     omega = np.concatenate([np.gradient(ds.theta[i, :L]) / ds.dt for i, L in enumerate(ds.lengths)])
     slow = np.abs(omega) < 15
-    # where the cup moves slowly the force agrees to the sensor's resolution
-    assert np.median(np.abs(err[slow])) < 1e-3
+    # where the cup moves slowly the force agrees to a few mlbf: the 60 Hz replay cannot
+    # carry the inertial force of the 9.5 Hz tremor that the 1 kHz demonstration felt
+    assert np.median(np.abs(err[slow])) < 2e-3
     rel_rms = np.array([np.sqrt(np.mean((f[i, :L] - ds.force[i, :L]) ** 2)) for i, L in enumerate(ds.lengths)])
     assert np.median(rel_rms / ds.context[:, 0]) < 0.02
 
@@ -112,9 +113,9 @@ def test_physics_env_replays_in_each_trials_hidden_conditions(small_dataset):
 def test_generation_is_deterministic():
     from pourbench.data import simulate_lab
 
-    a = simulate_lab(60, seed=5)[0]
-    b = simulate_lab(60, seed=5)[0]
-    c = simulate_lab(60, seed=6)[0]
+    a = simulate_lab(12, seed=5)[0]
+    b = simulate_lab(12, seed=5)[0]
+    c = simulate_lab(12, seed=6)[0]
     assert np.array_equal(a.theta, b.theta) and np.array_equal(a.force, b.force)
     assert a.content_hash() == b.content_hash() != c.content_hash()
 

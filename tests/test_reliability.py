@@ -5,15 +5,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pourbench.data import save, simulate_lab
+from pourbench.data import save
 from pourbench.eval._harness import read_job, run_benchmark
 
 SPLIT = ["cup+container+material"]
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return save(simulate_lab(360, seed=9)[0], tmp_path_factory.mktemp("d") / "d.npz")
+def data(bench_dataset, tmp_path_factory):
+    return save(bench_dataset, tmp_path_factory.mktemp("d") / "d.npz")
 
 
 @pytest.fixture
@@ -58,10 +58,10 @@ def test_stale_results_are_not_mixed_in(data, tmp_path):
     (lambda a: a.__setitem__((0, 2, 1), np.nan), "force"),
     (lambda a: a.__setitem__((1, 1, 0), np.inf), "theta"),
 ])
-def test_bad_dataset_rejected_before_any_job(tmp_path, mutate, field):
+def test_bad_dataset_rejected_before_any_job(bench_dataset, tmp_path, mutate, field):
     from pourbench.data import PourDataError
 
-    ds = simulate_lab(360, seed=9)[0]
+    ds = bench_dataset
     arr = ds.as_array()
     mutate(arr)
     np.save(tmp_path / "bad.npy", arr)
@@ -71,8 +71,8 @@ def test_bad_dataset_rejected_before_any_job(tmp_path, mutate, field):
     assert not (tmp_path / "r" / "jobs").exists()
 
 
-def test_dataset_without_ground_truth_is_rejected(tmp_path):
-    ds = simulate_lab(360, seed=9)[0]
+def test_dataset_without_ground_truth_is_rejected(bench_dataset, tmp_path):
+    ds = bench_dataset
     np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
     with pytest.raises(ValueError, match="ground truth"):
         run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",

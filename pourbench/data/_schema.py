@@ -129,15 +129,22 @@ class PourDataset:
         return out
 
     def content_hash(self) -> str:
-        """A short hash of the arrays and identities (stable across processes)."""
+        """A short hash of the arrays and metadata (stable across processes).
+
+        It covers every metadata column, ground truth included (the outcome metrics and
+        the physics depend on it), and the lab's version; lab v1's hash predates both and
+        covers the arrays and identities only, so that it stays what it always was.
+        """
         h = hashlib.sha256()
         for a in (self.theta, self.force, self.lengths, self.context):
             h.update(np.ascontiguousarray(a).tobytes())
         for col in ("trial_id",) + IDENTITY_FIELDS:
             h.update("\x1f".join(map(str, self.meta[col])).encode())
-        # lab v1 predates versioning: its hash stays what it always was
-        if self.lab not in (None, "v1"):
+        if self.lab != "v1":
             h.update(f"lab={self.lab}".encode())
+            for col in self.meta.columns:
+                if col not in RECORDED_META:
+                    h.update(col.encode() + b"\x1e" + "\x1f".join(map(str, self.meta[col].tolist())).encode())
         return h.hexdigest()[:16]
 
     def __repr__(self) -> str:

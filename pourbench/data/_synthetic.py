@@ -102,7 +102,7 @@ def _amounts(full_ml, capacity_ml, rng):
     n = np.size(full_ml)
     v_init = rng.uniform(0.4, 0.88, n) * full_ml
     # sometimes the protocol asks for about as much as the container takes
-    room = capacity_ml * np.where(rng.random(n) < 0.2, rng.uniform(0.92, 1.0, n), rng.uniform(0.5, 0.92, n))
+    room = capacity_ml * np.where(rng.random(n) < 0.3, rng.uniform(0.92, 1.0, n), rng.uniform(0.5, 0.92, n))
     target = np.minimum(rng.uniform(0.3, 0.9, n) * v_init, room)
     return v_init, target
 
@@ -178,7 +178,7 @@ def hidden_conditions(meta: pd.DataFrame, seed) -> pd.DataFrame:
     # to), give or take a few millimetres
     expected_head = rng.uniform(2.0, 8.0, n)
     throw = np.sqrt(2 * G_MM * expected_head) * np.sqrt(2 * out["drop_mm"].to_numpy() / G_MM)
-    out["aim_mm"] = -throw * rng.uniform(0.8, 1.2, n) + rng.normal(0.0, 8.0, n)
+    out["aim_mm"] = -throw * rng.uniform(0.8, 1.2, n) + rng.normal(0.0, 10.0, n)
     return out[list(HIDDEN_FIELDS)]
 
 
@@ -228,7 +228,7 @@ def _policies(meta: pd.DataFrame, seed) -> PolicyParams:
         haptic_weight=np.clip(get("haptic_weight") + rng.uniform(-0.1, 0.1, n), 0.0, 1.0),
         weber=rng.uniform(0.02, 0.05, n),
         sight_gain=_lognormal(rng, n, 0.3),
-        tremor_deg=rng.uniform(0.05, 0.2, n),
+        tremor_deg=rng.uniform(0.01, 0.03, n),
         drift_deg_s=rng.uniform(0.5, 2.0, n),
         pause_at=np.where(pause, rng.uniform(0.2, 1.0, n), np.inf),
         pause_s=rng.uniform(0.3, 0.7, n),

@@ -52,9 +52,9 @@ class SubjectStyle:
 
 
 SUBJECTS: tuple[SubjectStyle, ...] = (
-    SubjectStyle("S1", 85, 4.0, 12, 34, 0.55, 0.20, 0.35, 95, 0.11, 0.35, 0.75),
-    SubjectStyle("S2", 110, 2.0, 16, 44, 0.85, 0.16, 0.25, 115, 0.09, 0.45, 0.55),
-    SubjectStyle("S3", 60, 6.0, 8, 24, 0.40, 0.26, 0.50, 65, 0.15, 0.45, 0.85),
+    SubjectStyle("S1", 85, 4.0, 12, 34, 0.15, 0.20, 0.35, 95, 0.11, 0.35, 0.75),
+    SubjectStyle("S2", 110, 2.0, 16, 44, 0.22, 0.16, 0.25, 115, 0.09, 0.45, 0.55),
+    SubjectStyle("S3", 60, 6.0, 8, 24, 0.11, 0.26, 0.50, 65, 0.15, 0.45, 0.85),
 )
 
 _FLOW_SEEN = 3.0  # mL/s a subject notices as flow
@@ -181,13 +181,16 @@ def simulate_demonstrations(params: PourParams, policy: PolicyParams, max_second
         cmd = np.where(phase == 1, policy.approach_speed, cmd)
         cmd = np.where(phase == 2, policy.seek_speed, cmd)
         regulate = 0.5 * policy.seek_speed + policy.gain * (policy.target_flow - flow_seen)
-        regulate = np.clip(regulate, -30.0, 45.0)
+        regulate = np.minimum(np.maximum(regulate, -30.0), 45.0)
         pausing = (regulate_t >= policy.pause_at) & (regulate_t < policy.pause_at + policy.pause_s)
         regulate = np.where(pausing, -8.0, regulate)
         regulate = np.where(theta >= _MAX_TILT, np.minimum(regulate, 0.0), regulate)
         cmd = np.where(phase == 3, regulate, cmd)
         # the return slows as the cup nears the table and lands without overshoot
-        cmd = np.where(phase == 4, -np.clip(theta / _SETTLE_TAU_S, -policy.return_speed, policy.return_speed), cmd)
+        # the aim is where the arm will be once its lag has caught up, so it lands without
+        # overshooting below upright
+        ahead = theta + omega * policy.motor_tau
+        cmd = np.where(phase == 4, -np.minimum(np.maximum(ahead / _SETTLE_TAU_S, -policy.return_speed), policy.return_speed), cmd)
         holding = (phase >= 1) & (phase <= 5)
         drift += -drift * (LAB_DT / 1.0) + policy.drift_deg_s * np.sqrt(2 * LAB_DT / 1.0) * rng.standard_normal(n)
         cmd = cmd + np.where(holding & (phase != 4), drift, 0.0)
@@ -202,7 +205,7 @@ def simulate_demonstrations(params: PourParams, policy: PolicyParams, max_second
         trem_v += (-2 * zeta * w0 * trem_v - w0 * w0 * trem_x) * LAB_DT \
             + trem_drive * np.sqrt(LAB_DT) * rng.standard_normal(n)
         trem_x += trem_v * LAB_DT
-        fade = np.clip(np.abs(arm) / 3.0, 0.0, 1.0) * ~settled
+        fade = np.minimum(np.abs(arm) / 3.0, 1.0) * ~settled
 
         advance(params, state, arm + trem_x * fade, LAB_DT)
         theta_log[:, k] = state.theta

@@ -184,10 +184,10 @@ class StackedTables:
 
     def surface_level(self, which: np.ndarray, theta_deg: np.ndarray, volume_mm3: np.ndarray):
         """Bilinearly interpolated surface level (mm above the lip) for each trial."""
-        pos = np.clip(theta_deg, 0.0, 180.0) / THETA_STEP
+        pos = np.minimum(np.maximum(theta_deg, 0.0), 180.0) / THETA_STEP
         i0 = np.minimum(pos.astype(np.intp), self.n_theta - 2)
         wi = pos - i0
-        q = np.sqrt(np.clip(volume_mm3 / self.full[which], 0.0, 1.0)) * (self.n_frac - 1)
+        q = np.sqrt(np.minimum(np.maximum(volume_mm3 / self.full[which], 0.0), 1.0)) * (self.n_frac - 1)
         j0 = np.minimum(q.astype(np.intp), self.n_frac - 2)
         wj = q - j0
         L = self.level
@@ -197,7 +197,7 @@ class StackedTables:
 
     def retained(self, which: np.ndarray, theta_deg: np.ndarray):
         """Linearly interpolated retained volume (mm^3) of each trial's cup."""
-        pos = np.clip(theta_deg, 0.0, 180.0) / THETA_STEP
+        pos = np.minimum(np.maximum(theta_deg, 0.0), 180.0) / THETA_STEP
         i0 = np.minimum(pos.astype(np.intp), self.n_theta - 2)
         w = pos - i0
         return self.retained_table[which, i0] * (1 - w) + self.retained_table[which, i0 + 1] * w

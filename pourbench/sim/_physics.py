@@ -152,7 +152,7 @@ def _landing_caught(params: PourParams, speed_mm_s, theta_deg):
     horizontal = speed_mm_s * np.where(theta_deg < 90.0, 1.0, np.sin(th))
     throw = horizontal * np.sqrt(2.0 * params.drop_mm / G_MM)
     offset = np.abs(params.aim_mm + throw)
-    return np.clip((params.catch_radius_mm - offset) / STREAM_WIDTH_MM + 0.5, 0.0, 1.0)
+    return np.minimum(np.maximum((params.catch_radius_mm - offset) / STREAM_WIDTH_MM + 0.5, 0.0), 1.0)
 
 
 def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
