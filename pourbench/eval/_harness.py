@@ -261,6 +261,7 @@ def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, s
     from ..methods import get_method
 
     specs = []
+    fold_lists = {sp: runnable_folds(dataset, sp, fold_mode)[0] for sp in splits}
     for name in methods:
         params = dict((method_params or {}).get(name, {}))
         if name == "lstm":
@@ -269,7 +270,7 @@ def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, s
             params.setdefault("progress", False)
         config = get_method(name, **params).config()
         for sp in splits:
-            for fold in runnable_folds(dataset, sp, fold_mode)[0]:
+            for fold in fold_lists[sp]:
                 for seed in range(seeds):
                     specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
                                          str(dataset_path), dataset_hash, str(out_dir), threads))

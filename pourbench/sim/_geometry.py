@@ -151,8 +151,10 @@ class CupTable:
 
     def surface_level(self, theta_deg, volume_mm3):
         """Height (mm) of the surface above the lip for ``volume_mm3`` at ``theta_deg``."""
-        return StackedTables([self]).surface_level(np.zeros(np.size(theta_deg), np.intp),
-                                                   np.atleast_1d(theta_deg), np.atleast_1d(volume_mm3))
+        if not hasattr(self, "_alone"):
+            self._alone = StackedTables([self])
+        return self._alone.surface_level(np.zeros(np.size(theta_deg), np.intp),
+                                         np.atleast_1d(theta_deg), np.atleast_1d(volume_mm3))
 
     def critical_angle(self, volume_mm3: float) -> float:
         """Smallest tilt (deg) at which ``volume_mm3`` reaches the lip (level = 0)."""
