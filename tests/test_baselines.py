@@ -7,7 +7,7 @@ from pourbench.testing import check_generator
 
 @pytest.mark.parametrize("name,params", [
     ("dmp", {}), ("gmr", {"n_components": 5}), ("gmr-ds", {"n_components": 5}), ("fpca", {}),
-    ("knn", {}), ("mean", {}), ("mean", {"barycenter": True}),
+    ("knn", {}), ("mean", {}), ("mean", {"barycenter": True}), ("force-servo", {}),
 ])
 def test_builtin_conforms(name, params):
     check_generator(get_method(name, **params))
@@ -23,3 +23,24 @@ def test_knn_replays_nearest_demo(small_dataset):
     for i in range(5):
         assert r.lengths[i] == sub.lengths[i]
         np.testing.assert_allclose(r.theta[i, : sub.lengths[i]], sub.theta[i, : sub.lengths[i]], atol=1e-9)
+
+
+def test_force_servo_pours_the_amount_that_f_final_asks_for(small_dataset):
+    # the lab's hidden conditions change how fast material leaves; reading the force
+    # gets the amount right where replaying the nearest demonstration does not
+    from pourbench.data import split
+    from pourbench.eval._outcome import outcome
+    from pourbench.methods import rollout
+    from pourbench.sim import PhysicsEnv
+
+    train, test = split(small_dataset, "cup")
+    errors = {}
+    for name in ("force-servo", "knn"):
+        m = get_method(name).fit(train.recorded())
+        r = rollout(m, PhysicsEnv(test, seed=0), test.context, test.theta[:, 0], t_max=small_dataset.t_max)
+        out = outcome(test, r.theta, r.lengths, r.stopped)
+        errors[name] = np.median(np.abs(out["pour_error_pct"]))
+        if name == "force-servo":
+            assert r.stopped.all() and np.all(np.abs(r.theta[np.arange(len(test)), r.lengths - 1]
+                                                     - test.theta[:, 0]) < 0.5)
+    assert errors["force-servo"] < 5.0 and errors["force-servo"] < 0.5 * errors["knn"], errors
