@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench figures clean
+.PHONY: setup run test lint bench figures clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -16,10 +16,18 @@ $(STAMP): pyproject.toml constraints.txt
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/pourbench run
+	$(BIN)/pourbench run --figures paper_figs
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the committed figures, from the committed default run's job files
+figures: $(STAMP)
+	$(BIN)/pourbench figures results/default --out paper_figs
+	$(BIN)/pourbench data describe --plot paper_figs/dataset_card.png > /dev/null
+
+lint: $(STAMP)
+	$(BIN)/ruff check pourbench tests benchmarks examples
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

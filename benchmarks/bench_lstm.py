@@ -14,22 +14,22 @@ import time
 import numpy as np
 import torch
 
-from pourbench._utils import retain_freed_memory
+from pourbench import retain_freed_memory
 from pourbench.data import split, synthetic_dataset
 from pourbench.methods import Contexts, get_method
-from pourbench.methods._lstm import LSTMGenerator, _make_net, train_network
+from pourbench.methods import LSTMGenerator, SeqNet, train_network
 
 
 def epoch_time(x, y, L, buckets, epochs=3):
     torch.manual_seed(0)
-    net = _make_net(x.shape[-1], 1)
+    net = SeqNet(x.shape[-1], 1)
     log = train_network(net, x, y, L, "regression", epochs, seed=0, progress=False, buckets=buckets)
     return log.seconds / epochs, log.loss
 
 
 def packed_epoch(x, y, L):
     torch.manual_seed(0)
-    net = _make_net(x.shape[-1], 1)
+    net = SeqNet(x.shape[-1], 1)
     t0 = time.perf_counter()
     packed = torch.nn.utils.rnn.pack_padded_sequence(x, torch.as_tensor(L), batch_first=True, enforce_sorted=False)
     h, _ = net.lstm(packed, net.initial_state(x[:, 0]))
@@ -46,7 +46,7 @@ def latency(method, ds, n=300):
     method.reset(c)
     th, f = ds.theta[:1, 0].copy(), ds.force[:1, 0].copy()
     times = []
-    for t in range(n):
+    for _ in range(n):
         t0 = time.perf_counter()
         method.step(th, f)
         times.append(time.perf_counter() - t0)

@@ -12,7 +12,7 @@ import time
 import torch
 
 from pourbench.data import split, synthetic_dataset
-from pourbench.eval._harness import DEFAULT_METHODS
+from pourbench.eval import DEFAULT_METHODS
 from pourbench.methods import get_method, rollout
 from pourbench.sim import PhysicsEnv
 

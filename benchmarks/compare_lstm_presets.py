@@ -15,10 +15,10 @@ import torch
 
 from pourbench.data import split, synthetic_dataset
 from pourbench.eval import dtw_matrix
-from pourbench.eval._outcome import outcome
-from pourbench.eval._scores import h1_distances, histogram_scores
+from pourbench.eval import outcome
+from pourbench.eval import h1_distances, histogram_scores
 from pourbench.methods import rollout
-from pourbench.methods._lstm import LSTMGenerator
+from pourbench.methods import LSTMGenerator
 from pourbench.sim import PhysicsEnv
 
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import torch
 
-from pourbench._utils import retain_freed_memory
+from pourbench import retain_freed_memory
 from pourbench.data import split, synthetic_dataset
-from pourbench.methods._lstm import LSTMGenerator
+from pourbench.methods import LSTMGenerator
 
 
 def main(preset, out):

@@ -28,16 +28,18 @@ def _cmd_data_generate(args):
 
 
 def _cmd_data_describe(args):
-    from .data._card import card_stats, format_card, plot_card
+    from ._utils import atomic_write_text
+    from .eval import card_stats, format_card, plot_card
 
     ds = _load_dataset(args.path, args.seed, args.lab)
     stats, seconds, peak = card_stats(ds)
     print(format_card(ds, stats))
-    png = Path(args.plot)
-    plot_card(ds, seconds, peak, png)
-    print(f"\nplot: {png}")
+    if args.plot:
+        plot_card(ds, seconds, peak, Path(args.plot))
+        print(f"\nplot: {args.plot}")
     if args.json:
-        Path(args.json).write_text(json.dumps(stats, indent=2, default=str))
+        atomic_write_text(args.json, json.dumps(stats, indent=2, default=str))
+        print(f"statistics: {args.json}")
     return 0
 
 
@@ -58,12 +60,13 @@ def _cmd_methods(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .data._synthetic import LAB_VERSION, LAB_VERSIONS
+    from .data import LAB_VERSION, LAB_VERSIONS
 
     p = argparse.ArgumentParser(prog="pourbench", description="Benchmark of pouring trajectory generators.")
     sub = p.add_subparsers(dest="command", required=True)
 
-    data = sub.add_parser("data", help="generate, describe or ingest datasets").add_subparsers(dest="data_cmd", required=True)
+    data = sub.add_parser("data", help="generate, describe or ingest datasets").add_subparsers(
+        dest="data_cmd", required=True)
     g = data.add_parser("generate", help="run the synthetic lab")
     g.add_argument("--out", required=True, help="output .npz")
     g.add_argument("--seed", type=int, default=0)
@@ -77,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("path", nargs="?", help="dataset (.npz, .npy, CSV dir or raw dir); default: synthetic")
     d.add_argument("--seed", type=int, default=0, help="seed of the synthetic dataset")
     d.add_argument("--lab", choices=LAB_VERSIONS, default=LAB_VERSION, help="version of the synthetic lab")
-    d.add_argument("--plot", default="results/dataset_card.png")
+    d.add_argument("--plot", metavar="PNG", help="also draw the card (distributions, realism) into PNG")
     d.add_argument("--json", help="also write the statistics as JSON")
     d.set_defaults(func=_cmd_data_describe)
     i = data.add_parser("ingest", help="turn raw lab streams into a dataset")

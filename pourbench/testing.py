@@ -1,107 +1,365 @@
-"""Conformance checks every trajectory generator must pass (built-in or plugin).
+"""Conformance checks every trajectory generator must pass, built-in or plugin.
 
-In the spirit of scikit-learn's ``check_estimator``::
+Modelled on scikit-learn's estimator checks: each check is its own function
+``check_<what>(generator, dataset=None)`` that raises ``AssertionError`` naming the method
+and what went wrong.  For pytest, one test per generator and check::
+
+    from pourbench.testing import parametrize_with_checks
+
+    @parametrize_with_checks([MyGenerator(), MyGenerator(alpha=3.0)])
+    def test_conformance(generator, check):
+        check(generator)
+
+Or all at once, with every failure reported (not just the first)::
 
     from pourbench.testing import check_generator
-    check_generator(MyGenerator(some_param=3))
+    check_generator(MyGenerator())
 
-Each check raises ``AssertionError`` naming the method and what went wrong.
+A check never modifies the generator it is given: it works on clones.  Fits on the
+check dataset are cached per (class, parameters, dataset, seed), so a suite of checks
+fits each generator a handful of times, not once per check.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
+from collections.abc import Callable, Sequence
 import tempfile
 
+import joblib
 import numpy as np
 
-from .methods._base import NotFittedError, TrajectoryGenerator
-from .methods._rollout import rollout
-from .sim import PhysicsEnv
+from .data import PourDataset, simulate_lab
+from .methods import Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
+from .sim import Environment, PhysicsEnv
+
+__all__ = [
+    "CHECKS", "check_generator", "parametrize_with_checks", "conformance_dataset",
+    "check_interface", "check_no_work_in_init", "check_get_set_params", "check_unfitted_raises",
+    "check_fit_returns_self", "check_fit_leaves_data_alone", "check_params_unchanged_by_fit",
+    "check_fitted_by_convention", "check_step_shapes", "check_reset_leaves_inputs_alone",
+    "check_rollouts_finite_and_stop", "check_deterministic_for_seed", "check_fit_idempotent",
+    "check_batch_order_independent", "check_ignores_force_if_declared", "check_save_load",
+]
+
+N_ROLLOUTS = 6
 
 
 @functools.lru_cache(maxsize=2)
-def conformance_dataset(n_trials: int = 40, seed: int = 11):
-    """A small synthetic dataset for the checks (cached)."""
-    from .data import simulate_lab
-
+def conformance_dataset(n_trials: int = 40, seed: int = 11) -> PourDataset:
+    """A small synthetic dataset for the checks (cached), with the lab's ground truth."""
     return simulate_lab(n_trials=n_trials, seed=seed)[0]
 
 
-def _fresh(gen):
-    if isinstance(gen, type):
-        return gen()
-    return type(gen)(**gen.get_params())
+# -- shared machinery --------------------------------------------------------------------
+
+def _name(generator) -> str:
+    return getattr(generator, "name", type(generator).__name__)
 
 
-def _contexts(ds, n=6):
-    idx = np.arange(min(n, len(ds)))
-    sub = ds.subset(idx)
-    return sub, sub.context.copy(), sub.theta[:, 0].copy()
+def _data(dataset):
+    return dataset if dataset is not None else conformance_dataset()
 
 
-def _run(gen, sub, z, theta_1, t_max):
-    env = PhysicsEnv(sub, noise=True, seed=0)
-    return rollout(gen, env, z, theta_1, t_max=t_max)
+def _same(a, b) -> bool:
+    """Parameters equal, compared by value (dicts, arrays, nested estimators)."""
+    return joblib.hash(a) == joblib.hash(b)
 
 
-def check_generator(generator, dataset=None, seed: int = 0) -> dict:
-    """Run every conformance check on ``generator`` (a class or an unfitted instance).
+_FITS: dict = {}  # (class, params hash, dataset id, seed) -> observed fit; holds the dataset alive
+_MAX_FITS = 32
 
-    Returns a dict of what was measured (e.g. how many rollouts stopped).
-    """
-    ds = dataset if dataset is not None else conformance_dataset()
-    name = getattr(generator, "name", repr(generator))
-    gen = _fresh(generator)
-    assert isinstance(gen, TrajectoryGenerator), f"{name}: must subclass pourbench.methods.TrajectoryGenerator"
-    assert isinstance(gen.uses_force_feedback, bool), f"{name}: uses_force_feedback must be a bool"
-    sub, z, theta_1 = _contexts(ds)
-    t_max = int(1.5 * ds.lengths.max())
 
-    # used before fit: a clear error
+def _observed_fit(generator, dataset=None, seed: int = 0) -> dict:
+    """One fit of a clone of ``generator`` on the check data's recorded part, observed
+    (what it returned, what it changed); cached."""
+    ds = _data(dataset)
+    params = generator.get_params()
+    key = (type(generator), joblib.hash(params), id(ds), seed)
+    if key not in _FITS:
+        if len(_FITS) >= _MAX_FITS:
+            _FITS.pop(next(iter(_FITS)))
+        g = clone(generator)
+        train = ds.recorded()
+        before = {a: getattr(train, a).copy() for a in ("theta", "force", "lengths", "context")}
+        meta_before = train.meta.copy()
+        params_before = copy.deepcopy(g.get_params())
+        returned = g.fit(train, seed=seed)
+        changed = [a for a, arr in before.items() if not np.array_equal(arr, getattr(train, a))]
+        if not train.meta.equals(meta_before):
+            changed.append("meta")
+        _FITS[key] = {"generator": g, "returned_self": returned is g, "data_changed": changed,
+                      "params_before": params_before, "params_after": copy.deepcopy(g.get_params()),
+                      "dataset": ds}
+    return _FITS[key]
+
+
+def _fitted(generator, dataset=None, seed: int = 0):
+    """A fitted copy of ``generator`` (the cached fit, deep-copied so checks cannot interfere)."""
+    return copy.deepcopy(_observed_fit(generator, dataset, seed)["generator"])
+
+
+def _reference_rollout(generator, dataset=None):
+    """The cached fit's rollout of the check batch in the noise-free physics (cached)."""
+    obs = _observed_fit(generator, dataset)
+    if "rollout" not in obs:
+        sub, t_max = _batch(dataset)
+        obs["rollout"] = _rollout(copy.deepcopy(obs["generator"]), sub, t_max)
+    return obs["rollout"]
+
+
+def _batch(dataset, n=N_ROLLOUTS):
+    ds = _data(dataset)
+    sub = ds.subset(np.arange(min(n, len(ds))))
+    return sub, int(1.5 * ds.lengths.max())
+
+
+def _rollout(generator, sub, t_max, env: Environment | None = None, order=None):
+    order = np.arange(len(sub)) if order is None else np.asarray(order)
+    part = sub.subset(order)
+    env = env if env is not None else PhysicsEnv(part, noise=False)
+    return rollout(generator, env, part.context.copy(), part.theta[:, 0].copy(), t_max=t_max)
+
+
+class _ForceOffset(Environment):
+    """Another environment's force with a large, varying offset after the first step."""
+
+    def __init__(self, env):
+        self.env, self.n, self.dt = env, env.n, env.dt
+        self._t = 0
+
+    def reset(self, theta_1):
+        self._t = 0
+        return self.env.reset(theta_1)
+
+    def step(self, theta):
+        self._t += 1
+        return self.env.step(theta) + 0.3 * np.sin(0.05 * self._t + np.arange(self.n))
+
+
+# -- the checks ----------------------------------------------------------------------------
+
+def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """A subclass of TrajectoryGenerator with a string name and boolean flags."""
+    name = _name(generator)
+    assert isinstance(generator, TrajectoryGenerator), \
+        f"{name}: must subclass pourbench.methods.TrajectoryGenerator"
+    assert isinstance(generator.name, str) and generator.name != "base", f"{name}: must set a class attribute `name`"
+    assert isinstance(generator.uses_force_feedback, bool), f"{name}: uses_force_feedback must be a bool"
+
+
+def check_no_work_in_init(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``__init__`` only stores its parameters, under their own names (no learned state)."""
+    name = _name(generator)
+    params = generator.get_params()
+    fresh = type(generator)(**copy.deepcopy(params))
+    extra = sorted(set(vars(fresh)) - set(params))
+    assert not extra, f"{name}: __init__ sets attributes other than its parameters: {extra}"
+    missing = sorted(set(params) - set(vars(fresh)))
+    assert not missing, f"{name}: __init__ does not store parameter(s) {missing} under their own names"
+    assert not is_fitted(fresh), f"{name}: is fitted before fit (an attribute ending in '_' set in __init__)"
+
+
+def check_get_set_params(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``get_params`` round-trips through the constructor and ``set_params``; unknown names raise."""
+    name = _name(generator)
+    params = generator.get_params()
+    rebuilt = type(generator)(**copy.deepcopy(params))
+    assert _same(rebuilt.get_params(), params), f"{name}: type(g)(**g.get_params()).get_params() differs"
+    other = clone(generator)
+    assert other.set_params(**copy.deepcopy(params)) is other, f"{name}: set_params must return self"
+    assert _same(other.get_params(), params), f"{name}: set_params(**get_params()) changed the parameters"
     try:
-        _run(gen, sub, z, theta_1, 5)
-    except NotFittedError:
+        other.set_params(no_such_parameter_=1)
+    except ValueError:
         pass
     else:
-        raise AssertionError(f"{name}: reset/step before fit must raise pourbench.methods.NotFittedError")
+        raise AssertionError(f"{name}: set_params accepted an unknown parameter")
 
-    # fit returns self and leaves the caller's data alone
-    before = {a: getattr(ds, a).copy() for a in ("theta", "force", "lengths", "context")}
-    meta_before = ds.meta.copy()
-    out = gen.fit(ds, seed=seed)
-    assert out is gen, f"{name}: fit must return self"
-    for a, arr in before.items():
-        assert np.array_equal(arr, getattr(ds, a)), f"{name}: fit modified the training data's {a!r}"
-    assert ds.meta.equals(meta_before), f"{name}: fit modified the training metadata"
 
-    # reset/step shapes and dtypes
-    from .methods._base import Contexts
+def check_unfitted_raises(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """Used before ``fit``, a generator raises NotFittedError (from the framework)."""
+    name = _name(generator)
+    g = clone(generator)
+    sub, _ = _batch(dataset)
+    for what, call in (("rollout", lambda: _rollout(g, sub, 5)),
+                       ("reset", lambda: g.reset(Contexts(sub.context, sub.theta[:, 0], sub.force[:, 0], 5))),
+                       ("save", lambda: g.save(tempfile.mkdtemp()))):
+        try:
+            call()
+        except NotFittedError:
+            continue
+        except Exception as exc:
+            raise AssertionError(f"{name}: {what} before fit raised {type(exc).__name__}: {exc}; "
+                                 "expected pourbench.methods.NotFittedError") from None
+        raise AssertionError(f"{name}: {what} before fit did not raise NotFittedError")
 
-    z_copy, th_copy = z.copy(), theta_1.copy()
-    gen.reset(Contexts(z=z, theta_1=theta_1, f_1=np.full(len(z), 0.5), t_max=t_max))
-    omega, stop = gen.step(theta_1.copy(), np.full(len(z), 0.5))
+
+def check_fit_returns_self(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    assert _observed_fit(generator, dataset)["returned_self"], f"{_name(generator)}: fit must return self"
+
+
+def check_fit_leaves_data_alone(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``fit`` does not modify the caller's training data."""
+    changed = _observed_fit(generator, dataset)["data_changed"]
+    assert not changed, f"{_name(generator)}: fit modified the training data's {changed}"
+
+
+def check_params_unchanged_by_fit(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``fit`` leaves the parameters as they were set (learned state goes to ``*_``)."""
+    obs = _observed_fit(generator, dataset)
+    assert _same(obs["params_before"], obs["params_after"]), \
+        f"{_name(generator)}: fit changed its parameters: {obs['params_before']} -> {obs['params_after']}"
+
+
+def check_fitted_by_convention(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """After ``fit``, learned state is in attributes ending in ``_`` (how fitted-ness is judged)."""
+    assert is_fitted(_fitted(generator, dataset)), \
+        f"{_name(generator)}: fit stored no attribute ending in '_'; learned state must end in '_'"
+
+
+def check_step_shapes(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``step`` returns float omega and bool stop, both of shape (n,)."""
+    name = _name(generator)
+    g = _fitted(generator, dataset)
+    sub, t_max = _batch(dataset)
+    n = len(sub)
+    g.reset(Contexts(z=sub.context.copy(), theta_1=sub.theta[:, 0].copy(), f_1=sub.force[:, 0].copy(), t_max=t_max))
+    omega, stop = g.step(sub.theta[:, 0].copy(), sub.force[:, 0].copy())
     omega, stop = np.asarray(omega), np.asarray(stop)
-    assert omega.shape == (len(z),) and np.issubdtype(omega.dtype, np.floating), \
-        f"{name}: step must return float omega of shape ({len(z)},), got {omega.dtype} {omega.shape}"
-    assert stop.shape == (len(z),) and stop.dtype == bool, \
-        f"{name}: step must return bool stop of shape ({len(z)},), got {stop.dtype} {stop.shape}"
-    assert np.array_equal(z, z_copy) and np.array_equal(theta_1, th_copy), f"{name}: reset modified its inputs"
+    assert omega.shape == (n,) and np.issubdtype(omega.dtype, np.floating), \
+        f"{name}: step must return float omega of shape ({n},), got {omega.dtype} {omega.shape}"
+    assert stop.shape == (n,) and stop.dtype == bool, \
+        f"{name}: step must return bool stop of shape ({n},), got {stop.dtype} {stop.shape}"
 
-    # rollouts: finite, stop eventually, deterministic for a seed, survive save/load
-    r1 = _run(gen, sub, z, theta_1, t_max)
-    assert np.isfinite(r1.theta).all(), f"{name}: rollout produced non-finite angles"
-    stopped = int(r1.stopped.sum())
-    # every rollout ends (the rollout cuts at t_max); the method's own stop must fire for
-    # at least one of them, or it cannot end a pour at all
-    assert stopped >= 1, f"{name}: none of {len(z)} rollouts stopped on its own within {t_max} steps"
-    gen2 = _fresh(gen).fit(ds, seed=seed)
-    r2 = _run(gen2, sub, z, theta_1, t_max)
+
+def check_reset_leaves_inputs_alone(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``reset`` and ``step`` do not modify the arrays they are given."""
+    name = _name(generator)
+    g = _fitted(generator, dataset)
+    sub, t_max = _batch(dataset)
+    z, th, f = sub.context.copy(), sub.theta[:, 0].copy(), sub.force[:, 0].copy()
+    g.reset(Contexts(z=z, theta_1=th, f_1=f, t_max=t_max))
+    g.step(th, f)
+    assert np.array_equal(z, sub.context) and np.array_equal(th, sub.theta[:, 0]) \
+        and np.array_equal(f, sub.force[:, 0]), f"{name}: reset/step modified its inputs"
+
+
+def check_rollouts_finite_and_stop(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> dict:
+    """Rollouts in the physics are finite and the method's own stop fires for at least one."""
+    name = _name(generator)
+    sub, t_max = _batch(dataset)
+    r = _reference_rollout(generator, dataset)
+    assert np.isfinite(r.theta).all(), f"{name}: rollout produced non-finite angles"
+    stopped = int(r.stopped.sum())
+    assert stopped >= 1, f"{name}: none of {len(sub)} rollouts stopped on its own within {t_max} steps"
+    return {"stopped": stopped, "n": len(sub), "mean_length": float(r.lengths.mean())}
+
+
+def check_deterministic_for_seed(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """Two fits with the same seed give the same rollouts."""
+    name = _name(generator)
+    sub, t_max = _batch(dataset)
+    r1 = _reference_rollout(generator, dataset)
+    r2 = _rollout(clone(generator).fit(_data(dataset).recorded(), seed=0), sub, t_max)
     assert np.array_equal(r1.theta, r2.theta) and np.array_equal(r1.lengths, r2.lengths), \
         f"{name}: two fits with the same seed gave different rollouts"
+
+
+def check_fit_idempotent(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """Fitting a fitted generator again gives the same model as fitting it once."""
+    name = _name(generator)
+    sub, t_max = _batch(dataset)
+    twice = _fitted(generator, dataset).fit(_data(dataset).recorded(), seed=0)
+    r1, r2 = _reference_rollout(generator, dataset), _rollout(twice, sub, t_max)
+    assert np.array_equal(r1.theta, r2.theta) and np.array_equal(r1.lengths, r2.lengths), \
+        f"{name}: a second fit changed the model (fit must start from scratch)"
+
+
+def check_batch_order_independent(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """A batch's rollouts do not depend on the order of its rows (no mixing between trials)."""
+    name = _name(generator)
+    g = _fitted(generator, dataset)
+    sub, t_max = _batch(dataset)
+    order = np.arange(len(sub))[::-1]
+    r1 = _reference_rollout(generator, dataset)
+    r2 = _rollout(g, sub, t_max, order=order)
+    back = np.argsort(order)
+    T = min(r1.theta.shape[1], r2.theta.shape[1])
+    assert np.array_equal(r1.lengths, r2.lengths[back]) and \
+        np.allclose(r1.theta[:, :T], r2.theta[back, :T], atol=1e-6), \
+        f"{name}: reordering the batch changed the rollouts (rows must not interact)"
+
+
+def check_ignores_force_if_declared(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """A method with ``uses_force_feedback = False`` is unaffected by the force after the first step."""
+    if generator.uses_force_feedback:
+        return
+    name = _name(generator)
+    g = _fitted(generator, dataset)
+    sub, t_max = _batch(dataset)
+    r1 = _reference_rollout(generator, dataset)
+    r2 = _rollout(g, sub, t_max, env=_ForceOffset(PhysicsEnv(sub, noise=False)))
+    assert np.array_equal(r1.theta, r2.theta), \
+        f"{name}: declares uses_force_feedback = False but its rollouts change with the force"
+
+
+def check_save_load(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """``save`` then ``load`` gives the same rollouts."""
+    name = _name(generator)
+    g = _fitted(generator, dataset)
+    sub, t_max = _batch(dataset)
+    r1 = _reference_rollout(generator, dataset)
     with tempfile.TemporaryDirectory() as d:
-        gen.save(d)
-        loaded = type(gen).load(d)
-    r3 = _run(loaded, sub, z, theta_1, t_max)
-    assert np.array_equal(r1.theta, r3.theta), f"{name}: save/load changed the rollouts"
-    return {"stopped": stopped, "n": len(z), "mean_length": float(r1.lengths.mean())}
+        g.save(d)
+        loaded = type(g).load(d)
+    r2 = _rollout(loaded, sub, t_max)
+    assert np.array_equal(r1.theta, r2.theta), f"{name}: save/load changed the rollouts"
+
+
+CHECKS = (check_interface, check_no_work_in_init, check_get_set_params, check_unfitted_raises,
+          check_fit_returns_self, check_fit_leaves_data_alone, check_params_unchanged_by_fit,
+          check_fitted_by_convention, check_step_shapes, check_reset_leaves_inputs_alone,
+          check_rollouts_finite_and_stop, check_deterministic_for_seed, check_fit_idempotent,
+          check_batch_order_independent, check_ignores_force_if_declared, check_save_load)
+
+
+def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset | None = None) -> dict:
+    """Run every check in :data:`CHECKS` on ``generator`` (an instance, or a class with
+    default parameters); raise one ``AssertionError`` listing every failure.
+
+    Returns what the rollout check measured (``stopped``, ``n``, ``mean_length``).
+    """
+    if isinstance(generator, type):
+        generator = generator()
+    failures, measured = [], {}
+    for check in CHECKS:
+        try:
+            out = check(generator, dataset)
+        except AssertionError as exc:
+            failures.append(f"{check.__name__}: {exc}")
+            continue
+        if isinstance(out, dict):
+            measured.update(out)
+    if failures:
+        raise AssertionError(f"{_name(generator)} failed {len(failures)} of {len(CHECKS)} checks:\n  "
+                             + "\n  ".join(failures))
+    return measured
+
+
+def parametrize_with_checks(generators: Sequence[TrajectoryGenerator], checks: Sequence[Callable] = CHECKS):
+    """A ``pytest.mark.parametrize`` over (generator, check): one test id per method and check,
+    e.g. ``dmp-check_fit_idempotent``.  Generators are given as unfitted instances."""
+    import pytest
+
+    names = [_name(g) for g in generators]
+    ids_for = {}
+    for i, n in enumerate(names):
+        ids_for[i] = n if names.count(n) == 1 else f"{n}{names[:i + 1].count(n)}"
+    params, ids = [], []
+    for i, g in enumerate(generators):
+        for check in checks:
+            params.append((g, functools.partial(check)))
+            ids.append(f"{ids_for[i]}-{check.__name__}")
+    return pytest.mark.parametrize("generator, check", params, ids=ids)

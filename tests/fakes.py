@@ -9,7 +9,7 @@ class _Fake(TrajectoryGenerator):
     """Fits instantly; ``_step`` says what each misbehaving method returns."""
 
     def fit(self, train, seed=0):
-        self.fitted_ = True
+        self.n_train_ = len(train)
         return self
 
     def reset(self, contexts):
@@ -71,9 +71,9 @@ def register(monkeypatch, *names):
     """Make the named fakes available through the registry for one test."""
     from pathlib import Path
 
-    from pourbench.methods import _registry
+    from pourbench import methods
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
     classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, Spy)}
     for name in names:
-        monkeypatch.setitem(_registry.BUILTINS, name, f"tests.fakes:{classes[name]}")
+        monkeypatch.setitem(methods.BUILTINS, name, f"tests.fakes:{classes[name]}")

@@ -1,16 +1,6 @@
 import numpy as np
-import pytest
 
 from pourbench.methods import get_method
-from pourbench.testing import check_generator
-
-
-@pytest.mark.parametrize("name,params", [
-    ("dmp", {}), ("gmr", {"n_components": 5}), ("gmr-ds", {"n_components": 5}), ("fpca", {}),
-    ("knn", {}), ("mean", {}), ("mean", {"barycenter": True}), ("force-servo", {}),
-])
-def test_builtin_conforms(name, params):
-    check_generator(get_method(name, **params))
 
 
 def test_knn_replays_nearest_demo(small_dataset):
@@ -29,7 +19,7 @@ def test_force_servo_pours_the_amount_that_f_final_asks_for(small_dataset):
     # the lab's hidden conditions change how fast material leaves; reading the force
     # gets the amount right where replaying the nearest demonstration does not
     from pourbench.data import split
-    from pourbench.eval._outcome import outcome
+    from pourbench.eval import outcome
     from pourbench.methods import rollout
     from pourbench.sim import PhysicsEnv
 

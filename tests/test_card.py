@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from pourbench.data import PourDataset
-from pourbench.data._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure,
-                                  first_half_force, format_card, plot_card, realism_stats)
+from pourbench.eval import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force,
+                            format_card, plot_card, realism_stats)
 
 CUPS, CONTAINERS, MATERIALS = ("cup1", "cup2", "cup3", "cup4"), ("ctn1", "ctn2", "ctn3"), ("water", "beans")
 COMBINATIONS = list(itertools.product(CUPS, CONTAINERS, MATERIALS))  # 24
@@ -262,3 +262,17 @@ def test_realism_stats_is_a_fresh_copy(small_lab_card):
     assert r == stats["realism"]
     r["dtw"]["same_median"] = -1.0
     assert realism_stats(ds)["dtw"]["same_median"] == stats["realism"]["dtw"]["same_median"]
+
+
+def test_describe_writes_only_where_told(small_dataset, tmp_path, monkeypatch, capsys):
+    from pourbench.cli import main
+    from pourbench.data import save
+
+    data = save(small_dataset, tmp_path / "d.npz")
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert main(["data", "describe", str(data)]) == 0
+    assert "Dataset card" in capsys.readouterr().out and not list(work.rglob("*"))
+    assert main(["data", "describe", str(data), "--plot", "card.png", "--json", "card.json"]) == 0
+    assert sorted(p.name for p in work.iterdir()) == ["card.json", "card.png"]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pourbench.methods import DMP, FPCA, GMR
-from pourbench.methods._dmp import basis_centers_widths, canonical_alpha, integrate
+from pourbench.methods import basis_centers_widths, canonical_alpha, integrate
 
 T = np.linspace(0, 2, 300)
 S = T / 2

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from pourbench.eval import dtw, dtw_matrix
-from pourbench.eval._scores import histogram_scores
+from pourbench.eval import histogram_scores
 
 
 def reference_dtw(a, b):

@@ -5,7 +5,7 @@ from scipy import integrate, optimize
 
 from pourbench.sim import (CupGeometry, PourParams, PourState, advance, cup_table, cylinder_retained_volume,
                            interior_volume_below, opening_flow, retained_volume)
-from pourbench.sim._geometry import G_MM
+from pourbench.sim import G_MM
 
 
 def monte_carlo_volume(cup, theta_deg, level=0.0, n=400_000, seed=0):
@@ -52,7 +52,7 @@ def test_critical_angle_matches_root_finding():
     t = cup_table(30, 36, 95)
     for frac in (0.2, 0.5, 0.8):
         v = frac * t.cup.volume
-        root = optimize.brentq(lambda a: retained_volume(t.cup, a)[0] - v, 0.01, 179.0)
+        root = optimize.brentq(lambda a, v=v: retained_volume(t.cup, a)[0] - v, 0.01, 179.0)
         assert t.critical_angle(v) == pytest.approx(root, abs=0.05)
 
 

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from pourbench.data import save
-from pourbench.eval._harness import read_job, run_benchmark
+from pourbench.eval import read_job, run_benchmark
 
 SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
 
@@ -27,7 +27,7 @@ def _run(data, out, **kw):
 
 
 def test_run_writes_summary_and_report(bench_data, tmp_path):
-    rep = _run(bench_data, tmp_path / "r")
+    rep = _run(bench_data, tmp_path / "r", figures_dir=tmp_path / "figs")
     assert rep.ok and len(rep.done) == 6
     df = pd.read_csv(tmp_path / "r" / "summary.csv")
     assert {"method", "split", "fold", "seed", "metric", "value", "unit"} <= set(df.columns)
@@ -36,7 +36,9 @@ def test_run_writes_summary_and_report(bench_data, tmp_path):
         assert (df.metric == m).sum() == 6
     report = (tmp_path / "r" / "report.md").read_text()
     assert "| knn |" in report and "w1_ratio" in report
-    assert (tmp_path / "r" / "figures" / "heatmap_w1_ratio.png").exists()
+    # figures go where they are asked for, never a second copy in the results directory
+    assert (tmp_path / "figs" / "heatmap_w1_ratio.png").exists()
+    assert not list((tmp_path / "r").rglob("*.png"))
     # knn replays a demonstration: its paired DTW is below mean's on average
     pivot = df[df.metric == "paired_dtw"].pivot_table(index="split", columns="method", values="value")
     assert (pivot["knn"] < pivot["mean"]).mean() >= 2 / 3
@@ -96,7 +98,7 @@ def test_failing_job_is_recorded_and_others_complete(bench_data, tmp_path, monke
     rep = _run(bench_data, tmp_path / "r", methods=["wrongshape", "mean"], splits=SPLITS3[:1])
     assert not rep.ok and len(rep.failed) == 1 and len(rep.done) == 1
     rec = read_job(Path(rep.failed[0]["path"]))
-    assert rec["status"] == "failed" and "shapes" in rec["error"] and "Traceback" in rec["traceback"]
+    assert rec.status == "failed" and "shapes" in rec.error and "Traceback" in rec.traceback
     assert "wrongshape" in (tmp_path / "r" / "report.md").read_text()
 
 
@@ -109,7 +111,7 @@ def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
 
 def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(small_dataset, tmp_path):
     from pourbench.data import PourDataError, split
-    from pourbench.eval._harness import MIN_TEST_TRIALS, runnable_folds
+    from pourbench.eval import MIN_TEST_TRIALS, runnable_folds
 
     ds = small_dataset
     m = ds.meta
@@ -132,11 +134,15 @@ def test_figures_regenerate_from_results_alone(bench_data, tmp_path):
     assert main(["figures", str(tmp_path / "r"), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "grid__knn.png").exists()
     assert (tmp_path / "figs" / "histograms" / "mean__cup+container+material.png").exists()
+    # a directory without job files is a usage error, not a traceback
+    (tmp_path / "empty").mkdir()
+    assert main(["figures", str(tmp_path / "empty"), "--out", str(tmp_path / "none")]) == 2
+    assert not (tmp_path / "none").exists()
 
 
 def test_outcome_of_replayed_demonstrations_is_their_own(bench_data):
     from pourbench.data import load, split
-    from pourbench.eval._outcome import outcome
+    from pourbench.eval import outcome
 
     _, test = split(load(bench_data), "cup+material")
     out = outcome(test, test.theta, test.lengths, np.ones(len(test), bool))
@@ -159,14 +165,14 @@ def test_learned_force_environment_run(bench_data, tmp_path):
     assert len(list((tmp_path / "frc" / "cache").glob("frc-*.joblib"))) == 1
 
 
-def test_jobs_run_longest_first(bench_data):
+def test_jobs_runlongest_first(bench_data):
     from pourbench.data import load, split
-    from pourbench.eval._harness import _longest_first, plan_jobs
+    from pourbench.eval import longest_first, plan_jobs
 
     ds = load(bench_data)
     specs = plan_jobs(ds, bench_data, ds.content_hash(), ["mean", "lstm"], SPLITS3, "default", 1, "smoke",
                       "physics", "/tmp/unused", 1)
-    order = _longest_first(specs, ds)
+    order = longest_first(specs, ds)
     assert sorted(order, key=id) == sorted(specs, key=id)
     assert [s.method for s in order] == ["lstm"] * 3 + ["mean"] * 3
     sizes = {s.split: split(ds, s.split, s.fold) for s in specs}
@@ -234,7 +240,7 @@ def test_methods_never_see_the_labs_ground_truth(bench_data, tmp_path, monkeypat
     from dataclasses import fields
 
     from pourbench.data import load
-    from pourbench.data._schema import RECORDED_META
+    from pourbench.data import RECORDED_META
     from pourbench.sim import HIDDEN_FIELDS
     from tests import fakes
 

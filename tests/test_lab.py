@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from pourbench.data import SPLITS, folds, split
-from pourbench.data._ingest import ingest, tilt_from_orientation, roll_for_tilt
+from pourbench.data import ingest, roll_for_tilt, tilt_from_orientation
 from pourbench.sim import PhysicsEnv, static_weight_lbf
 
 
@@ -62,7 +62,7 @@ def test_lab_v1_reproduces_the_first_dataset_bit_for_bit():
 
 
 def test_granular_pours_start_at_larger_angles(default_dataset):
-    from pourbench.data._card import card_stats
+    from pourbench.eval import card_stats
 
     stats, _, _ = card_stats(default_dataset)
     onset = {k: v["onset_deg"] for k, v in stats["by_material"].items()}

@@ -9,9 +9,8 @@ import torch
 
 from pourbench.data import simulate_lab
 from pourbench.methods import available_methods, get_method, method_infos, rollout
-from pourbench.methods._lstm import LSTMGenerator, _make_net, train_network
+from pourbench.methods import LSTMGenerator, SeqNet, train_network
 from pourbench.sim import PhysicsEnv
-from pourbench.testing import check_generator
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "pourbench-example-plugin"
@@ -24,11 +23,6 @@ def test_registry_lists_builtins():
     assert isinstance(get_method("lstm", preset="smoke"), LSTMGenerator)
     with pytest.raises(KeyError, match="unknown method"):
         get_method("nope")
-
-
-def test_check_generator_lstm():
-    report = check_generator(LSTMGenerator(preset="smoke", train_frc=False, progress=False))
-    assert report["n"] == 6
 
 
 def test_lstm_learns_to_pour_and_stop():
@@ -56,13 +50,13 @@ def test_bucketed_training_equals_padded_full_batch():
     losses = []
     for buckets in (1, 5):
         torch.manual_seed(1)
-        net = _make_net(10, 1)
+        net = SeqNet(10, 1)
         log = train_network(net, x, y, lengths, "regression", 3, seed=0, progress=False, buckets=buckets)
         losses.append(log.loss)
     np.testing.assert_allclose(losses[0], losses[1], rtol=1e-5)
     # and the loss is the paper's: mean over trials of each trial's masked mean
     torch.manual_seed(1)
-    net = _make_net(10, 1)
+    net = SeqNet(10, 1)
     with torch.no_grad():
         out = net(x)[..., 0]
     ref = np.mean([((out[i, :L] - y[i, :L]) ** 2).mean().item() for i, L in enumerate(lengths)])
@@ -100,15 +94,8 @@ def test_example_plugin_through_entry_point(plugin_path):
     env = dict(os.environ, PYTHONPATH=f"{plugin_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     out = subprocess.run([sys.executable, "-m", "pourbench.cli", "methods"], capture_output=True, text=True,
                          env=env, check=True).stdout
-    line = [l for l in out.splitlines() if l.startswith("trapezoid")]
+    line = [row for row in out.splitlines() if row.startswith("trapezoid")]
     assert line and "pourbench-example-plugin 0.1.0" in line[0] and line[0].endswith("ok")
-
-
-def test_example_plugin_conforms(plugin_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(plugin_path))
-    from pourbench_example import TrapezoidGenerator
-
-    check_generator(TrapezoidGenerator())
 
 
 def _fake_plugin(tmp_path, name, target, module_src):
@@ -135,7 +122,7 @@ def test_broken_and_shadowing_plugins_are_reported(tmp_path, monkeypatch):
 
 
 def test_stop_label_covers_the_final_rest():
-    from pourbench.methods._lstm import stop_labels
+    from pourbench.methods import stop_labels
 
     theta = np.zeros((2, 12))
     theta[0, :8] = [0, 5, 20, 30, 20, 5, 2, 0.8]  # back at rest from step 8 on (length 11)
@@ -143,3 +130,14 @@ def test_stop_label_covers_the_final_rest():
     lab = stop_labels(theta, np.array([11, 6]), 2)
     np.testing.assert_array_equal(lab[0], [0] * 8 + [1] * 3 + [0])
     np.testing.assert_array_equal(lab[1], [0] * 4 + [1] * 2 + [0] * 6)
+
+
+def test_a_model_saved_by_an_earlier_version_still_loads_and_runs(small_dataset):
+    # results/lstm_presets/default/model was saved before the LSTM modules were split
+    m = LSTMGenerator.load(ROOT / "results" / "lstm_presets" / "default" / "model")
+    assert m.scaling_.x_mean.shape == (10,) and m.force_model_ is not None
+    sub = small_dataset.subset(np.arange(3))
+    r = rollout(m, PhysicsEnv(sub, noise=False), sub.context, sub.theta[:, 0], t_max=200)
+    assert np.isfinite(r.theta).all()
+    env = m.force_env(sub.context)
+    assert np.isfinite(env.reset(sub.theta[:, 0])).all()

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from pourbench.data import save
-from pourbench.eval._harness import read_job, run_benchmark
+from pourbench.eval import read_job, run_benchmark
 
 SPLIT = ["cup+container+material"]
 
@@ -26,7 +26,7 @@ def fake_methods(monkeypatch):
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
     rep = run_benchmark(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
                         out_dir=tmp_path, progress=False)
-    failed = {read_job(__import__("pathlib").Path(f["path"]))["method"]: f["error"] for f in rep.failed}
+    failed = {read_job(f["path"]).method: f["error"] for f in rep.failed}
     assert set(failed) == {"diverges", "raisesinfit"}
     assert "non-finite" in failed["diverges"]
     assert "plugin exploded inside fit" in failed["raisesinfit"]

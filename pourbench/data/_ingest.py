@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..sim._physics import N_PER_LBF
+from ..sim import N_PER_LBF
 from .._utils import atomic_dir
-from ._schema import DT, PourDataError, PourDataset
+from ._schema import DT, PourDataError, PourDataset, fill_identities
 
 FT_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
 TRACKER_COLUMNS = ("x", "y", "z", "yaw", "pitch", "roll")
@@ -128,8 +128,6 @@ def ingest(raws: list[RawTrial], meta: pd.DataFrame | None = None, source="<memo
         theta[i, : a.size] = a
         force[i, : b.size] = b
     meta = pd.DataFrame(rows) if meta is None else meta
-    from ._io import fill_identities
-
     meta = fill_identities(meta, np.array(ctx))
     return PourDataset(theta, force, lengths, np.array(ctx), meta, DT, source)
 

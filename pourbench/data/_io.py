@@ -19,38 +19,20 @@ Data without identities gets them from the static features: each distinct
 
 from __future__ import annotations
 
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .._utils import atomic_dir, atomic_path
-from ._schema import DT, FEATURES, PourDataError, PourDataset, validate
+from ._ingest import ingest_dir
+from ._schema import DT, FEATURES, PourDataError, PourDataset, fill_identities, validate
 
 _FORMAT_VERSION = 1
 
 
-def fill_identities(meta: pd.DataFrame, context: np.ndarray) -> pd.DataFrame:
-    """Add missing ``subject, cup, container, material`` columns derived from ``context``."""
-    meta = meta.copy()
-    n = context.shape[0]
-    if "trial_id" not in meta.columns:
-        meta["trial_id"] = [f"trial_{i:04d}" for i in range(n)]
-
-    def ids(cols, prefix):
-        keys = [tuple(np.round(row, 6)) for row in context[:, cols]]
-        order = {k: i for i, k in enumerate(sorted(set(keys)))}
-        return [f"{prefix}{order[k] + 1}" for k in keys]
-
-    derived = {"cup": ids([3, 4], "cup"), "container": ids([5, 6], "ctn"),
-               "material": ids([7], "mat"), "subject": ["unknown"] * n}
-    for col, values in derived.items():
-        if col not in meta.columns:
-            meta[col] = values
-    return meta
-
-
-def save(ds: PourDataset, path) -> Path:
+def save(ds: PourDataset, path: str | PathLike) -> Path:
     """Write ``ds`` as one ``.npz`` file, atomically."""
     path = Path(path)
     if path.suffix != ".npz":
@@ -158,7 +140,7 @@ def _load_csv_dir(path: Path) -> PourDataset:
     return PourDataset(theta, force, lengths, context, fill_identities(meta, context), DT, str(path))
 
 
-def write_csv_dir(ds: PourDataset, out_dir) -> Path:
+def write_csv_dir(ds: PourDataset, out_dir: str | PathLike) -> Path:
     """Export ``ds`` as a directory of per-trial CSVs plus ``trials.csv`` (metadata)."""
     out_dir = Path(out_dir)
     arr = ds.as_array()
@@ -169,15 +151,13 @@ def write_csv_dir(ds: PourDataset, out_dir) -> Path:
     return out_dir
 
 
-def load(path) -> PourDataset:
+def load(path: str | PathLike) -> PourDataset:
     """Load a dataset from any supported format (see the module docstring)."""
     path = Path(path)
     if not path.exists():
         raise PourDataError("no such file or directory", file=path)
     if path.is_dir():
         if (path / "ft").is_dir() and (path / "trials.csv").exists():
-            from ._ingest import ingest_dir
-
             return ingest_dir(path)
         return _load_csv_dir(path)
     if path.suffix == ".npz":

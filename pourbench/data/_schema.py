@@ -91,7 +91,7 @@ class PourDataset:
     def force_list(self) -> list[np.ndarray]:
         return [self.force[i, :n].copy() for i, n in enumerate(self.lengths)]
 
-    def subset(self, index) -> "PourDataset":
+    def subset(self, index) -> PourDataset:
         """Trials selected by a boolean mask or integer index (copies; T_max shrinks)."""
         idx = np.asarray(index)
         if idx.dtype == bool:
@@ -102,7 +102,7 @@ class PourDataset:
                            self.context[idx].copy(), self.meta.iloc[idx].copy(), self.dt, self.source,
                            self.lab)
 
-    def recorded(self) -> "PourDataset":
+    def recorded(self) -> PourDataset:
         """A copy with only what a real lab records: streams, ``z`` and identities.
 
         The synthetic lab's ground truth (true volumes, hidden conditions, the cup's
@@ -150,6 +150,26 @@ class PourDataset:
     def __repr__(self) -> str:
         return (f"PourDataset(n={len(self)}, T_max={self.t_max}, dt={self.dt:.4g}, "
                 f"source={self.source!r})")
+
+
+def fill_identities(meta: pd.DataFrame, context: np.ndarray) -> pd.DataFrame:
+    """Add missing ``subject, cup, container, material`` columns derived from ``context``."""
+    meta = meta.copy()
+    n = context.shape[0]
+    if "trial_id" not in meta.columns:
+        meta["trial_id"] = [f"trial_{i:04d}" for i in range(n)]
+
+    def ids(cols, prefix):
+        keys = [tuple(np.round(row, 6)) for row in context[:, cols]]
+        order = {k: i for i, k in enumerate(sorted(set(keys)))}
+        return [f"{prefix}{order[k] + 1}" for k in keys]
+
+    derived = {"cup": ids([3, 4], "cup"), "container": ids([5, 6], "ctn"),
+               "material": ids([7], "mat"), "subject": ["unknown"] * n}
+    for col, values in derived.items():
+        if col not in meta.columns:
+            meta[col] = values
+    return meta
 
 
 def pad(arr: np.ndarray, lengths: np.ndarray, mode: str) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -38,7 +39,8 @@ def default_fold(name: str, dataset: PourDataset) -> tuple[str, ...]:
     return folds(name, dataset)[0]
 
 
-def split(dataset: PourDataset, name: str, fold=None, min_test: int = 2):
+def split(dataset: PourDataset, name: str, fold: Sequence[str] | None = None,
+          min_test: int = 2) -> tuple[PourDataset, PourDataset]:
     """Split into ``(train, test)`` for the unseen-element split ``name``.
 
     ``test`` holds the trials that contain every held-out element of ``fold``; ``train``

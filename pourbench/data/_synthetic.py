@@ -206,8 +206,8 @@ def _policies(meta: pd.DataFrame, seed) -> PolicyParams:
     practice_sd = 3.0 + 6.0 / (1.0 + _experience(meta) / 3.0)
     onset = onset + rng.normal(0.0, 1.0, n) * practice_sd
     amount = meta["v_target_ml"].to_numpy()
-    flow = get("preferred_flow") * _lognormal(rng, n, FLOW_SPREAD) * (meta["ctn_diameter_mm"].to_numpy() / 90.0) ** 0.7 \
-        * (amount / 150.0) ** 0.3
+    flow = (get("preferred_flow") * _lognormal(rng, n, FLOW_SPREAD)
+            * (meta["ctn_diameter_mm"].to_numpy() / 90.0) ** 0.7 * (amount / 150.0) ** 0.3)
     pause = rng.random(n) < 0.10
     two_pours = rng.random(n) < 0.06
     return PolicyParams(
@@ -305,7 +305,8 @@ GROUND_TRUTH_COLUMNS = ("session", "v_init_ml", "v_target_ml", "v_poured_ml", "v
                         "physics_seed") + HIDDEN_FIELDS
 
 
-def simulate_lab(n_trials: int = 1138, seed: int = 0, keep_raw: bool = False, lab: str = LAB_VERSION):
+def simulate_lab(n_trials: int = 1138, seed: int = 0, keep_raw: bool = False,
+                 lab: str = LAB_VERSION) -> tuple[PourDataset, list[RawTrial] | None]:
     """Run the synthetic lab.
 
     Parameters

@@ -5,15 +5,19 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .._utils import atomic_path, atomic_write_text
+from ..data import SPLITS
+from ._figures import make_figures
+from ._harness import DEFAULT_METHODS, run_benchmark
+from ._records import job_files, load_records
+from ._report import time_breakdown
+
 
 def _csv(value):
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
 def _cmd_run(args):
-    from ..data import SPLITS
-    from ._harness import DEFAULT_METHODS, run_benchmark
-
     methods = _csv(args.methods) if args.methods else list(DEFAULT_METHODS)
     splits = _csv(args.splits) if args.splits else list(SPLITS)
     out = args.out or f"results/{args.name}"
@@ -26,12 +30,9 @@ def _cmd_run(args):
     report = run_benchmark(methods=methods, splits=splits, fold_mode=args.folds, seeds=args.seeds,
                            preset=args.preset, env=args.env, data=args.data, out_dir=out, jobs=args.jobs,
                            backend=args.backend, scheduler=args.scheduler, force=args.force,
-                           progress=not args.quiet)
+                           progress=not args.quiet, figures_dir=args.figures)
     if args.profile:
         prof.disable()
-        from .._utils import atomic_path, atomic_write_text
-        from ._report import load_records, time_breakdown
-
         stats_path = Path(out) / "profile.txt"
         with atomic_path(stats_path) as tmp, open(tmp, "w") as fh:
             pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
@@ -46,6 +47,8 @@ def _cmd_run(args):
         print(f"pourbench: note: {note}")
     print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
+    if not args.figures:
+        print(f"figures: pourbench figures {out} --out DIR")
     if report.corrupt:
         print(f"{len(report.corrupt)} corrupt result file(s) were recomputed")
     if report.failed:
@@ -57,9 +60,11 @@ def _cmd_run(args):
 
 
 def _cmd_figures(args):
-    from ._figures import make_figures
-
-    paths = make_figures(Path(args.results) / "jobs", args.out)
+    records, _ = load_records(job_files(args.results))
+    if not records:
+        print(f"pourbench: error: no finished job files in {Path(args.results) / 'jobs'}", file=sys.stderr)
+        return 2
+    paths = make_figures(records, args.out)
     print(f"wrote {len(paths)} figures to {args.out}/")
     return 0
 
@@ -79,11 +84,13 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--backend", choices=("loky", "dask"), default="loky")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
-    r.add_argument("--profile", action="store_true", help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
+    r.add_argument("--profile", action="store_true",
+                   help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
                         "(OUT/profile.txt)")
+    r.add_argument("--figures", metavar="DIR", help="also draw the figures into DIR (the committed ones: paper_figs)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.set_defaults(func=_cmd_run)
-    f = sub.add_parser("figures", help="regenerate figures from a results directory")
-    f.add_argument("results")
-    f.add_argument("--out", default="paper_figs")
+    f = sub.add_parser("figures", help="draw the figures of a results directory")
+    f.add_argument("results", help="a results directory (the --out of a run)")
+    f.add_argument("--out", default="paper_figs", help="where the figures go (default: paper_figs)")
     f.set_defaults(func=_cmd_figures)

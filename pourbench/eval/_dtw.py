@@ -1,4 +1,4 @@
-"""Dynamic time warping as DESIGN section 6 defines it, compiled with numba.
+"""Dynamic time warping as docs/design.md (section 6) defines it, compiled with numba.
 
 Cost ``|a_i - b_j|``; symmetric2 step pattern (horizontal and vertical steps weigh the
 cost once, the diagonal twice); the first cell entered as a diagonal step
@@ -15,8 +15,11 @@ keeps the plain recursion; it is also the reference the lock-step kernel is test
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @numba.njit(cache=True, fastmath=False, nogil=True)
@@ -163,7 +166,7 @@ def _as_series(x, name):
     return arr
 
 
-def dtw(a, b) -> float:
+def dtw(a: ArrayLike, b: ArrayLike) -> float:
     """Normalised symmetric2 DTW distance between two 1-D series."""
     return float(_dtw_cost(_as_series(a, "a"), _as_series(b, "b")))
 
@@ -175,7 +178,7 @@ def _pack(series):
     return np.concatenate(arrs), offsets, lengths
 
 
-def dtw_pairs(series, pairs, n_jobs: int | None = None) -> np.ndarray:
+def dtw_pairs(series: Sequence[ArrayLike], pairs: ArrayLike, n_jobs: int | None = None) -> np.ndarray:
     """DTW for index pairs ``(k, 2)`` into a list of series."""
     flat, offsets, lengths = _pack(series)
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
@@ -193,7 +196,7 @@ def dtw_pairs(series, pairs, n_jobs: int | None = None) -> np.ndarray:
     return out
 
 
-def dtw_matrix(X, Y=None, n_jobs: int | None = None) -> np.ndarray:
+def dtw_matrix(X: Sequence[ArrayLike], Y: Sequence[ArrayLike] | None = None, n_jobs: int | None = None) -> np.ndarray:
     """Pairwise DTW: ``X`` against itself (symmetric, zero diagonal) or against ``Y``.
 
     Parameters

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .._utils import atomic_path
+from ..data import SPLITS
+from ._records import JobRecord
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
@@ -42,13 +46,13 @@ def _save(fig, path):
 
 
 def _hist_axes(ax, rec, color):
-    h = rec["histogram"]
+    h = rec.histogram
     edges = np.asarray(h["edges"])
     centers = (edges[:-1] + edges[1:]) / 2
     width = edges[1] - edges[0]
     ax.bar(centers, h["h1"], width=width, color="0.6", alpha=0.7, label="h1: demo vs demo")
     ax.step(edges, np.r_[h["h2"], h["h2"][-1]], where="post", color=color, lw=1.6, label="h2: generated vs demo")
-    m = rec["metrics"]
+    m = rec.metrics
     ax.text(0.98, 0.95, f"W1/med {m['w1_ratio']:.2f}\nJSD {m['jsd']:.2f}  KS {m['ks']:.2f}",
             transform=ax.transAxes, ha="right", va="top", fontsize=7)
     if h.get("h2_overflow", 0) > 0:
@@ -61,21 +65,16 @@ def _hist_axes(ax, rec, color):
 def _first_seed(records):
     """One record per (method, split): the default fold's seed 0 (else the first)."""
     out = {}
-    for r in sorted(records, key=lambda r: (r["seed"], "-".join(r["fold"]))):
-        out.setdefault((r["method"], r["split"]), r)
+    for r in sorted(records, key=lambda r: (r.seed, r.fold_name)):
+        out.setdefault((r.method, r.split), r)
     return out
 
 
-def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
-    """Write every figure into ``out_dir``; returns the paths."""
-    from ..data import SPLITS
-    from ._report import load_records
-
-    plt, sns = _plt()
-    if records is None:
-        records, _ = load_records(sorted(Path(jobs_dir).glob("*.json")))
+def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path]:
+    """Write every figure of the finished ``records`` into ``out_dir``; returns the paths."""
     if not records:
-        raise ValueError(f"no finished job files in {jobs_dir}")
+        raise ValueError("no finished job records to draw")
+    plt, sns = _plt()
     out_dir = Path(out_dir)
     chosen = _first_seed(records)
     methods = sorted({m for m, _ in chosen})
@@ -110,9 +109,7 @@ def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
         plt.close(fig_grid)
         written.append(p)
     # score heatmap
-    import pandas as pd
-
-    rows = [{"method": r["method"], "split": r["split"], "w1_ratio": r["metrics"]["w1_ratio"]} for r in records]
+    rows = [{"method": r.method, "split": r.split, "w1_ratio": r.metrics["w1_ratio"]} for r in records]
     table = pd.DataFrame(rows).groupby(["method", "split"]).w1_ratio.mean().unstack()[splits]
     fig, ax = plt.subplots(figsize=(1.2 * len(splits) + 2, 0.45 * len(methods) + 1.5))
     sns.heatmap(table, annot=True, fmt=".2f", cmap="viridis_r", ax=ax, cbar_kws={"label": "W1 / median(h1)"})
@@ -131,7 +128,7 @@ def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
             ax = axes[i, j]
             rec = chosen.get((m, sp))
             if rec is not None:
-                for k, (g, d) in enumerate(zip(rec["examples"]["generated"], rec["examples"]["demo"])):
+                for k, (g, d) in enumerate(zip(rec.examples["generated"], rec.examples["demo"])):
                     if k >= 3:
                         break
                     ax.plot(np.arange(len(d)) / 60, d, color="0.5", lw=0.8)
@@ -150,7 +147,7 @@ def make_figures(jobs_dir, out_dir, records=None) -> list[Path]:
     # pour-error box plots
     rows = []
     for (m, sp), rec in chosen.items():
-        for v in rec["per_trial"]["pour_error_pct"]:
+        for v in rec.per_trial["pour_error_pct"]:
             rows.append({"method": m, "split": sp, "pour error (%)": v})
     df = pd.DataFrame(rows)
     fig, ax = plt.subplots(figsize=(1.3 * len(splits) + 2, 3.6))

@@ -15,25 +15,29 @@ import json
 import os
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from os import PathLike as _OsPathLike
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from .._utils import atomic_path, atomic_write_text, retain_freed_memory
-from ..data import PourDataError, load, save, split, synthetic_dataset
-from ..data._splits import SPLITS, default_fold, folds
+from .._utils import atomic_path, retain_freed_memory
+from ..data import SPLITS, PourDataError, PourDataset, default_fold, folds, load, save, split, synthetic_dataset
+from ..methods import get_method, rollout
+from ..sim import PhysicsEnv, PourParams
 from ._dtw import dtw_matrix
+from ._figures import make_figures
 from ._outcome import outcome
+from ._records import UNITS, JobRecord, read_job, write_job
+from ._report import write_outputs
 from ._scores import common_edges, h1_distances, histogram, histogram_scores
 
 DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean")
 MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
 N_EXAMPLES = 6
-UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
-         "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
-         "stopped": "fraction", "length_ratio": "1"}
+PathLike = str | _OsPathLike
 
 
 @dataclass(frozen=True)
@@ -75,7 +79,8 @@ def _dataset(path):
     return _DATASETS[path]
 
 
-def test_matrix(out_dir, dataset, split_name, fold, dataset_hash, n_jobs=None) -> np.ndarray:
+def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fold: Sequence[str],
+                    dataset_hash: str, n_jobs: int | None = None) -> np.ndarray:
     """DTW between every pair of test trials of (split, fold), cached on disk."""
     p = _cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
     if p.exists():
@@ -91,11 +96,12 @@ def test_matrix(out_dir, dataset, split_name, fold, dataset_hash, n_jobs=None) -
     return D
 
 
-def force_model(out_dir, train, split_name, fold, seed, preset, dataset_hash, progress=False):
+def force_model(out_dir: PathLike, train: PourDataset, split_name: str, fold: Sequence[str], seed: int, preset: str,
+                dataset_hash: str, progress: bool = False):
     """The ``frc`` network of (split, fold, seed), trained once and cached."""
     import joblib
 
-    from ..methods._lstm import ForceModel
+    from ..methods import ForceModel  # torch: imported only when the learned environment is asked for
 
     p = _cache_path(out_dir, f"frc-{preset}-s{seed}", split_name, fold, dataset_hash, ".joblib")
     if p.exists():
@@ -129,19 +135,16 @@ def _summarise(scores, paired, out, lengths, demo_lengths):
 
 
 def run_job(spec: JobSpec) -> dict:
-    """Fit, roll out and score one job; write its JSON atomically; return the record."""
-    from ..methods import get_method, rollout
-    from ..sim import PhysicsEnv
-
+    """Fit, roll out and score one job; write its record atomically; return a short status."""
     t_start = time.perf_counter()
-    record = {"key": spec.key(), "status": "ok", **{k: v for k, v in asdict(spec).items()
-                                                    if k not in ("out_dir", "dataset_path", "threads")},
-              "fold": list(spec.fold), "version": __version__, "units": UNITS}
+    record = JobRecord(key=spec.key(), status="ok", method=spec.method, split=spec.split, fold=list(spec.fold),
+                       seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,
+                       dataset_hash=spec.dataset_hash, version=__version__, units=dict(UNITS))
     try:
         _configure_worker(spec.threads)
         ds = _dataset(spec.dataset_path)
         train, test = split(ds, spec.split, spec.fold)
-        D_test = test_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
+        D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
         method = get_method(spec.method, **spec.params)
         t0 = time.perf_counter()
         # methods see what a real lab records, never the synthetic lab's ground truth
@@ -176,49 +179,25 @@ def run_job(spec: JobSpec) -> dict:
         if bad:
             raise FloatingPointError(f"non-finite metrics: {bad}")
         ex = np.arange(min(N_EXAMPLES, len(test)))
-        record.update(
-            metrics=metrics,
-            n_train=len(train), n_test=len(test),
-            histogram={"edges": edges.tolist(), "h1": histogram(h1, edges).tolist(),
-                       "h2": histogram(D2.ravel(), edges).tolist(),
-                       "h2_overflow": float(np.mean(D2.ravel() > edges[-1]))},
-            per_trial={"trial_id": test.trial_ids, "paired_dtw": np.round(paired, 5).tolist(),
-                       **{k: np.round(np.asarray(v, float), 4).tolist() for k, v in out.items()},
-                       "length": r.lengths.tolist()},
-            examples={"trial_id": [test.trial_ids[i] for i in ex],
-                      "generated": [np.round(gen[i], 2).tolist() for i in ex],
-                      "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]},
-            extra={"training_errors": getattr(method, "training_errors_", None)},
-            timing={"fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s, "outcome_s": outcome_s},
-        )
+        record.metrics = metrics
+        record.n_train, record.n_test = len(train), len(test)
+        record.histogram = {"edges": edges.tolist(), "h1": histogram(h1, edges).tolist(),
+                            "h2": histogram(D2.ravel(), edges).tolist(),
+                            "h2_overflow": float(np.mean(D2.ravel() > edges[-1]))}
+        record.per_trial = {"trial_id": test.trial_ids, "paired_dtw": np.round(paired, 5).tolist(),
+                            **{k: np.round(np.asarray(v, float), 4).tolist() for k, v in out.items()},
+                            "length": r.lengths.tolist()}
+        record.examples = {"trial_id": [test.trial_ids[i] for i in ex],
+                           "generated": [np.round(gen[i], 2).tolist() for i in ex],
+                           "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
+        record.extra = {"training_errors": getattr(method, "training_errors_", None)}
+        record.timing = {"fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s, "outcome_s": outcome_s}
     except Exception as exc:
-        record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
-    record["wall_s"] = time.perf_counter() - t_start
-    atomic_write_text(spec.path, json.dumps(record, default=_json_default))
-    return {"path": str(spec.path), "status": record["status"], "error": record.get("error")}
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
-
-
-def read_job(path: Path) -> dict:
-    """Read a job file; raises ``ValueError`` when it is corrupt or incomplete."""
-    try:
-        rec = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"corrupt result file {path}: {exc}") from None
-    if not isinstance(rec, dict) or "status" not in rec or "key" not in rec:
-        raise ValueError(f"corrupt result file {path}: missing status/key")
-    if rec["status"] == "ok" and not isinstance(rec.get("metrics"), dict):
-        raise ValueError(f"corrupt result file {path}: no metrics")
-    if rec["key"] not in Path(path).name:
-        raise ValueError(f"corrupt result file {path}: key does not match its name")
-    return rec
+        record.status, record.metrics = "failed", None
+        record.error, record.traceback = f"{type(exc).__name__}: {exc}", traceback.format_exc()
+    record.wall_s = time.perf_counter() - t_start
+    write_job(record, spec.path)
+    return {"path": str(spec.path), "status": record.status, "error": record.error}
 
 
 @dataclass
@@ -237,7 +216,7 @@ class RunReport:
         return not self.failed
 
 
-def runnable_folds(dataset, split_name, fold_mode):
+def runnable_folds(dataset: PourDataset, split_name: str, fold_mode: str) -> tuple[list[tuple], list[str]]:
     """The folds of ``split_name`` to run, and a note for each one skipped.
 
     ``fold_mode`` is ``"default"`` (the paper's held-out elements) or ``"all"``; a fold
@@ -256,10 +235,10 @@ def runnable_folds(dataset, split_name, fold_mode):
     return kept, notes
 
 
-def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out_dir,
-              threads, method_params=None):
-    from ..methods import get_method
-
+def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, methods: Sequence[str],
+              splits: Sequence[str], fold_mode: str, seeds: int, preset: str, env: str, out_dir: PathLike,
+              threads: int, method_params: dict | None = None) -> list[JobSpec]:
+    """One :class:`JobSpec` per (method, split, fold, seed), in that order."""
     specs = []
     fold_lists = {sp: runnable_folds(dataset, sp, fold_mode)[0] for sp in splits}
     for name in methods:
@@ -277,10 +256,16 @@ def plan_jobs(dataset, dataset_path, dataset_hash, methods, splits, fold_mode, s
     return specs
 
 
-def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", seeds=1, preset="default",
-                  env="physics", data=None, out_dir=None, jobs=1, backend="loky", scheduler=None,
-                  force=False, progress=True, method_params=None, data_seed=0) -> RunReport:
-    """Run (or resume) a benchmark; see ``pourbench run --help``."""
+def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str] = SPLITS, fold_mode: str = "default",
+                  seeds: int = 1, preset: str = "default", env: str = "physics", data: PathLike | None = None,
+                  out_dir: PathLike | None = None, jobs: int = 1, backend: str = "loky", scheduler: str | None = None,
+                  force: bool = False, progress: bool = True, method_params: dict | None = None, data_seed: int = 0,
+                  figures_dir: PathLike | None = None) -> RunReport:
+    """Run (or resume) a benchmark; see ``pourbench run --help``.
+
+    Writes the job records into ``out_dir/jobs/``, ``summary.csv`` and ``report.md``
+    into ``out_dir``, and the figures into ``figures_dir`` when given.
+    """
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
@@ -326,27 +311,27 @@ def run_benchmark(methods=DEFAULT_METHODS, splits=SPLITS, fold_mode="default", s
                 spec.path.unlink()
                 pending.append(spec)
                 continue
-            if rec["status"] == "ok":
+            if rec.ok:
                 report.skipped.append(str(spec.path))
                 continue
         pending.append(spec)
     # h1 once per (split, fold), with every core, before the jobs fan out
     t1 = time.perf_counter()
     for sp, fold in sorted({(s.split, s.fold) for s in pending}):
-        test_matrix(out, ds, sp, fold, dataset_hash, n_jobs=os.cpu_count())
+        demo_dtw_matrix(out, ds, sp, fold, dataset_hash, n_jobs=os.cpu_count())
     phases["test_dtw_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
-    for res in _execute(_longest_first(pending, ds), jobs, backend, scheduler):
+    for res in _execute(longest_first(pending, ds), jobs, backend, scheduler):
         (report.failed if res["status"] != "ok" else report.done).append(res)
         bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
         bar.update()
     bar.close()
     phases["jobs_s"] = time.perf_counter() - t1
-    from ._report import write_outputs
-
     t1 = time.perf_counter()
-    write_outputs(out, [s.path for s in specs])
+    records = write_outputs(out, [s.path for s in specs])
+    if figures_dir is not None and records:
+        make_figures(records, figures_dir)
     phases["report_figures_s"] = time.perf_counter() - t1
     report.wall_s = time.perf_counter() - t0
     report.phases = phases
@@ -358,8 +343,6 @@ def _check_dataset(ds, splits, fold_mode) -> list:
 
     Returns the notes of the folds that will be skipped.
     """
-    from ..sim import PourParams
-
     PourParams.from_table(ds.meta)  # ground truth for the physics environment
     for col in ("v_poured_ml",):
         if col not in ds.meta.columns:
@@ -375,7 +358,7 @@ def _check_dataset(ds, splits, fold_mode) -> list:
     return notes
 
 
-def _longest_first(specs, ds):
+def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
     """Jobs in the order that keeps every worker busy to the end (longest processing time
     first): the LSTM's by the time steps it trains on (its fit is ~70 % of a default
     run's CPU time), then the rest by the DTW cells of their test-vs-generated matrix.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..data import PourDataset
 from ..sim import PhysicsEnv
 
 SUCCESS_TOLERANCE = 0.10  # relative pour error
@@ -13,7 +14,7 @@ SPILL_TOLERANCE_ML = 1e-6
 SETTLE_STEPS = 60  # 1 s held at the final angle: what is still running over the lip lands
 
 
-def outcome(test, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:
+def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:
     """Replay the generated rotations in PhysicsEnv and compare with the demonstrations.
 
     Each trajectory is executed, then held at its last angle for ``SETTLE_STEPS``; its

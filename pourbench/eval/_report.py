@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
@@ -9,35 +11,22 @@ import pandas as pd
 from scipy import stats
 
 from .._utils import atomic_write_text
+from ..data import SPLITS
+from ._records import JobRecord, load_records
 
 REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped")
 
 
-def load_records(paths) -> tuple[list, list]:
-    from ._harness import read_job
-
-    ok, failed = [], []
-    for p in paths:
-        p = Path(p)
-        if not p.exists():
-            continue
-        try:
-            rec = read_job(p)
-        except ValueError:
-            continue
-        (ok if rec["status"] == "ok" else failed).append(rec)
-    return ok, failed
-
-
-def summary_frame(records) -> pd.DataFrame:
+def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
+    """Tidy table of finished records: one row per (job, metric)."""
     rows = []
     for r in records:
-        for metric, value in r["metrics"].items():
-            rows.append({"method": r["method"], "split": r["split"], "fold": "-".join(r["fold"]),
-                         "seed": r["seed"], "metric": metric, "value": value,
-                         "unit": r["units"].get(metric, ""), "n_test": r["n_test"], "n_train": r["n_train"],
-                         "env": r["env"], "dataset_hash": r["dataset_hash"], "version": r["version"],
-                         "key": r["key"]})
+        for metric, value in r.metrics.items():
+            rows.append({"method": r.method, "split": r.split, "fold": r.fold_name,
+                         "seed": r.seed, "metric": metric, "value": value,
+                         "unit": r.units.get(metric, ""), "n_test": r.n_test, "n_train": r.n_train,
+                         "env": r.env, "dataset_hash": r.dataset_hash, "version": r.version,
+                         "key": r.key})
     df = pd.DataFrame(rows)
     if len(df):
         df = df.sort_values(["method", "split", "fold", "seed", "metric"]).reset_index(drop=True)
@@ -52,9 +41,8 @@ def _cell(values):
     return f"{values.mean():.3g} ± {half:.2g}"
 
 
-def report_markdown(df: pd.DataFrame, failed) -> str:
-    from ..data import SPLITS
-
+def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
+    """``report.md``: one table per metric (methods x splits), then the failed jobs."""
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
@@ -83,36 +71,33 @@ def report_markdown(df: pd.DataFrame, failed) -> str:
     if failed:
         lines += ["## failed jobs", ""]
         for r in failed:
-            lines.append(f"- {r['method']} / {r['split']} / {'-'.join(r['fold'])} / seed {r['seed']}: {r['error']}")
+            lines.append(f"- {r.method} / {r.split} / {r.fold_name} / seed {r.seed}: {r.error}")
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(out_dir, paths):
+def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike]) -> list[JobRecord]:
+    """Write ``summary.csv`` and ``report.md`` from the job files ``paths``; returns the
+    finished records."""
     ok, failed = load_records(paths)
     df = summary_frame(ok)
     out_dir = Path(out_dir)
     atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
     atomic_write_text(out_dir / "report.md", report_markdown(df, failed))
-    if ok:
-        from ._figures import make_figures
-
-        make_figures(out_dir / "jobs", out_dir / "figures", records=ok)
-    return df
+    return ok
 
 
-def time_breakdown(records, phases: dict | None = None) -> str:
+def time_breakdown(records: list[JobRecord], phases: dict | None = None) -> str:
     """Where a run's time went, as Markdown: the jobs' phases summed per method (CPU
     seconds of the workers, from the job files' ``timing``) and the parent's own steps
     (wall).  The columns are the phases the job files record; a job that lacks one
     (written by an older version) counts that time as "other".
     """
-    columns = list(dict.fromkeys(k for r in records for k in r.get("timing", {})))
+    columns = list(dict.fromkeys(k for r in records for k in r.timing))
     rows = []
     for r in records:
-        t = r.get("timing", {})
-        wall = float(r.get("wall_s", 0.0))
-        parts = {k: float(t.get(k, 0.0)) for k in columns}
-        rows.append({"method": r["method"], **parts, "other_s": max(wall - sum(parts.values()), 0.0),
+        wall = float(r.wall_s)
+        parts = {k: float(r.timing.get(k, 0.0)) for k in columns}
+        rows.append({"method": r.method, **parts, "other_s": max(wall - sum(parts.values()), 0.0),
                      "total_s": wall})
     lines = ["# where the time went", ""]
     if rows:

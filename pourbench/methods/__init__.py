@@ -1,28 +1,59 @@
-"""Trajectory generators behind one interface, and the registry that finds them."""
+"""Trajectory generators behind one interface, the numerical cores, and the registry.
 
-from ._base import Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator
-from ._registry import available_methods, get_method, get_method_class, method_infos, registry_report
+Modules, in the order they depend on each other: ``_base`` (the interface) <-
+``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca`` (no
+pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
+<- ``_baselines``; ``_networks`` (the paper's LSTMs and their training) <-
+``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_force_servo``;
+``_registry`` (names -> classes, imported lazily).
+
+Importing this package does not import torch or the cores: every generator class is
+resolved on first use.
+"""
+
+import importlib
+
+from ._base import (Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator, check_is_fitted, clone,
+                    is_fitted)
+from ._registry import (BUILTINS, MethodInfo, UnknownMethodError, available_methods, get_method, get_method_class,
+                        method_infos, registry_report)
 from ._rollout import Rollout, RolloutError, rollout
 
+# public name -> module that defines it (imported on first use: torch, tslearn, the cores)
+_LAZY = {
+    # the built-in generators
+    "LSTMGenerator": "._lstm", "ForceServo": "._force_servo", "DMPGenerator": "._baselines",
+    "GMRGenerator": "._baselines", "GMRDynamicGenerator": "._baselines", "FPCAGenerator": "._baselines",
+    "KNNGenerator": "._baselines", "MeanGenerator": "._baselines",
+    # shared machinery of the baselines
+    "ContextRegressor": "._contextual", "ParametricOpenLoop": "._contextual", "time_normalise": "._contextual",
+    # the numerical cores
+    "DMP": "._dmp", "GMR": "._gmr", "FPCA": "._fpca", "integrate": "._dmp", "fit_forcing_weights": "._dmp",
+    "canonical_alpha": "._dmp", "basis_centers_widths": "._dmp",
+    # the paper's networks and the learned environment
+    "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
+    "train_network": "._networks", "PRESETS": "._networks", "stop_labels": "._lstm",
+    "ForceModel": "._learned_force", "LearnedForceEnv": "._learned_force",
+}
+
 __all__ = [
-    "TrajectoryGenerator", "OpenLoopGenerator", "Contexts", "NotFittedError", "rollout",
-    "Rollout", "RolloutError", "available_methods", "get_method", "get_method_class",
-    "method_infos", "registry_report", "DMP", "GMR", "FPCA", "LearnedForceEnv",
+    # the interface
+    "TrajectoryGenerator", "OpenLoopGenerator", "Contexts", "NotFittedError", "is_fitted", "check_is_fitted",
+    "clone", "rollout", "Rollout", "RolloutError",
+    # the registry
+    "BUILTINS", "MethodInfo", "UnknownMethodError", "available_methods", "get_method", "get_method_class",
+    "method_infos", "registry_report",
+    *_LAZY,
 ]
 
 
 def __getattr__(name):
-    # the numerical cores and torch-backed pieces are imported on first use
-    if name == "DMP":
-        from ._dmp import DMP
-        return DMP
-    if name == "GMR":
-        from ._gmr import GMR
-        return GMR
-    if name == "FPCA":
-        from ._fpca import FPCA
-        return FPCA
-    if name == "LearnedForceEnv":
-        from ._lstm import LearnedForceEnv
-        return LearnedForceEnv
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

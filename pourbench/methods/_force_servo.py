@@ -24,8 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim._geometry import cup_table
-from ..sim._physics import G_SI, N_PER_LBF
+from ..sim import G_SI, N_PER_LBF, cup_table
 from ._base import Contexts, TrajectoryGenerator
 
 _APPROACH, _SEEK, _POUR, _RETURN = 0, 1, 2, 3
@@ -65,9 +64,8 @@ class ForceServo(TrajectoryGenerator):
         self.smooth_s = smooth_s
         self.max_pour_s = max_pour_s
 
-    def fit(self, train, seed: int = 0) -> "ForceServo":
+    def fit(self, train, seed: int = 0) -> ForceServo:
         self.dt_ = float(train.dt)
-        self.fitted_ = True
         return self
 
     @staticmethod
@@ -81,7 +79,6 @@ class ForceServo(TrajectoryGenerator):
         return out
 
     def reset(self, contexts: Contexts) -> None:
-        self._check_fitted()
         z = contexts.z
         n = contexts.n
         self._dt = contexts.dt

@@ -12,17 +12,21 @@ import importlib
 import traceback
 from dataclasses import dataclass
 from importlib import metadata
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ._base import TrajectoryGenerator
 
 ENTRY_POINT_GROUP = "pourbench.methods"
 
 BUILTINS = {
     "lstm": "pourbench.methods._lstm:LSTMGenerator",
-    "dmp": "pourbench.methods._pouring:DMPGenerator",
-    "gmr": "pourbench.methods._pouring:GMRGenerator",
-    "gmr-ds": "pourbench.methods._pouring:GMRDynamicGenerator",
-    "fpca": "pourbench.methods._pouring:FPCAGenerator",
-    "knn": "pourbench.methods._pouring:KNNGenerator",
-    "mean": "pourbench.methods._pouring:MeanGenerator",
+    "dmp": "pourbench.methods._baselines:DMPGenerator",
+    "gmr": "pourbench.methods._baselines:GMRGenerator",
+    "gmr-ds": "pourbench.methods._baselines:GMRDynamicGenerator",
+    "fpca": "pourbench.methods._baselines:FPCAGenerator",
+    "knn": "pourbench.methods._baselines:KNNGenerator",
+    "mean": "pourbench.methods._baselines:MeanGenerator",
     "force-servo": "pourbench.methods._force_servo:ForceServo",
 }
 
@@ -104,7 +108,7 @@ def get_method_class(name: str) -> type:
     return info.cls
 
 
-def get_method(name: str, **params):
+def get_method(name: str, **params) -> TrajectoryGenerator:
     """An unfitted instance of method ``name`` with ``params``."""
     return get_method_class(name)(**params)
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ..sim import Environment
 
 from ._base import Contexts, TrajectoryGenerator
 
@@ -23,7 +26,7 @@ class Rollout:
     lengths: np.ndarray
     stopped: np.ndarray
 
-    def theta_list(self):
+    def theta_list(self) -> list[np.ndarray]:
         return [self.theta[i, :L].copy() for i, L in enumerate(self.lengths)]
 
 
@@ -31,7 +34,8 @@ class RolloutError(RuntimeError):
     """The method returned something the rollout cannot execute."""
 
 
-def rollout(method: TrajectoryGenerator, env, z, theta_1, t_max: int = 900) -> Rollout:
+def rollout(method: TrajectoryGenerator, env: Environment, z: ArrayLike, theta_1: ArrayLike,
+            t_max: int = 900) -> Rollout:
     """Run ``method`` against ``env`` for a batch until each stops or ``t_max`` steps.
 
     Parameters

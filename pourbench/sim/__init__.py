@@ -1,16 +1,27 @@
-"""Physics of a pouring cup, the demonstrators, and environments for rollouts."""
+"""Physics of a pouring cup, the demonstrators, and environments for rollouts.
+
+Modules depend one way: ``_geometry`` (cups, level tables, outflow) and ``_materials``
+<- ``_physics`` (state, integration, the sensed force) <- ``_demonstrator`` (the lab's
+people) and ``_env`` (environments for rollouts).
+"""
 
 from ._demonstrator import SUBJECTS, SubjectStyle, simulate_demonstrations
 from ._env import Environment, PhysicsEnv
-from ._geometry import (CupGeometry, CupTable, cup_table, cylinder_retained_volume, interior_volume_below,
+from ._geometry import (G_MM, CupGeometry, CupTable, cup_table, cylinder_retained_volume, interior_volume_below,
                         opening_flow, retained_volume)
 from ._materials import MATERIALS, Material
-from ._physics import (HIDDEN_FIELDS, N_PER_LBF, PourParams, PourState, advance, sensor_force,
-                       static_weight_lbf)
+from ._physics import (G_SI, HIDDEN_FIELDS, N_PER_LBF, REQUIRED_FIELDS, PourParams, PourState, advance,
+                       sensor_force, static_weight_lbf)
 
 __all__ = [
+    # geometry and materials
     "CupGeometry", "CupTable", "cup_table", "cylinder_retained_volume", "retained_volume",
-    "interior_volume_below", "opening_flow", "Material", "MATERIALS", "PourParams", "PourState",
-    "advance", "sensor_force", "static_weight_lbf", "N_PER_LBF", "HIDDEN_FIELDS", "SubjectStyle",
-    "SUBJECTS", "simulate_demonstrations", "Environment", "PhysicsEnv",
+    "interior_volume_below", "opening_flow", "Material", "MATERIALS",
+    # the physics
+    "PourParams", "PourState", "advance", "sensor_force", "static_weight_lbf", "HIDDEN_FIELDS",
+    "REQUIRED_FIELDS", "N_PER_LBF", "G_SI", "G_MM",
+    # the lab's demonstrators
+    "SubjectStyle", "SUBJECTS", "simulate_demonstrations",
+    # environments
+    "Environment", "PhysicsEnv",
 ]

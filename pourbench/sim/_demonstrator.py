@@ -190,7 +190,8 @@ def simulate_demonstrations(params: PourParams, policy: PolicyParams, max_second
         # the aim is where the arm will be once its lag has caught up, so it lands without
         # overshooting below upright
         ahead = theta + omega * policy.motor_tau
-        cmd = np.where(phase == 4, -np.minimum(np.maximum(ahead / _SETTLE_TAU_S, -policy.return_speed), policy.return_speed), cmd)
+        settle = np.clip(ahead / _SETTLE_TAU_S, -policy.return_speed, policy.return_speed)
+        cmd = np.where(phase == 4, -settle, cmd)
         holding = (phase >= 1) & (phase <= 5)
         drift += -drift * (LAB_DT / 1.0) + policy.drift_deg_s * np.sqrt(2 * LAB_DT / 1.0) * rng.standard_normal(n)
         cmd = cmd + np.where(holding & (phase != 4), drift, 0.0)

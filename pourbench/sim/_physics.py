@@ -60,7 +60,7 @@ class PourParams:
         return self.cup_index.size
 
     @classmethod
-    def from_table(cls, meta) -> "PourParams":
+    def from_table(cls, meta) -> PourParams:
         """Build from a metadata table with the synthetic lab's ground-truth columns."""
         missing = [c for c in REQUIRED_FIELDS if c not in meta.columns]
         if missing:
@@ -131,7 +131,7 @@ class PourState:
     spilled: np.ndarray
 
     @classmethod
-    def initial(cls, params: PourParams, theta0) -> "PourState":
+    def initial(cls, params: PourParams, theta0) -> PourState:
         n = params.n
         z = np.zeros(n)
         return cls(theta=np.broadcast_to(np.asarray(theta0, float), (n,)).copy(), omega=z.copy(),

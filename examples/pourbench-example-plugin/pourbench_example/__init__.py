@@ -27,7 +27,6 @@ class TrapezoidGenerator(OpenLoopGenerator):
             k = int(np.argmax(th))
             feats.append([th[k], k, th.size])
         self.model_ = make_pipeline(StandardScaler(), Ridge(alpha=self.alpha)).fit(train.context, np.array(feats))
-        self.fitted_ = True
         return self
 
     def plan(self, contexts):

@@ -1,0 +1,152 @@
+"""The job record: what one (method, split, fold, seed) job produced, and its file I/O.
+
+This module is the single place that reads and writes result files; the harness writes
+them, the report and the figures read them.  A record is one JSON file
+``OUT/jobs/<method>__<split>__<fold>__s<seed>__<key>.json``, written atomically.
+
+Schema (version :data:`SCHEMA_VERSION`): the fields of :class:`JobRecord`.  Files
+written before the ``schema`` field existed have the same layout and read as version 1;
+a file from a newer schema is refused with the version it needs.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from os import PathLike
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from .._utils import atomic_write_text
+
+SCHEMA_VERSION = 1
+UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
+         "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
+         "stopped": "fraction", "length_ratio": "1"}
+
+
+@dataclass
+class JobRecord:
+    """One job's identity, outcome and measurements.
+
+    Attributes
+    ----------
+    key : str  hash of everything that determines the result (see ``JobSpec.key``)
+    status : {"ok", "failed"}
+    method, split, fold, seed, env, preset : the job's coordinates
+    params, config : the method's parameters and full identity (class + parameters)
+    dataset_hash, version : the data and the pourbench version it ran on
+    metrics : dict  metric -> value (see :data:`UNITS`); ``None`` when failed
+    n_train, n_test : int  trials on each side of the split
+    histogram : dict  ``edges``, ``h1``, ``h2``, ``h2_overflow`` (the paper's figure)
+    per_trial : dict  per test trial: ``trial_id``, ``paired_dtw``, outcome metrics, ``length``
+    examples : dict  a few generated and demonstrated trajectories (for figures)
+    extra : dict  method-specific diagnostics (e.g. training errors)
+    timing : dict  seconds per phase of the job
+    wall_s : float  the job's wall time
+    error, traceback : str  why a failed job failed
+    """
+
+    key: str
+    status: str
+    method: str
+    split: str
+    fold: list
+    seed: int
+    env: str
+    preset: str
+    params: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+    dataset_hash: str = ""
+    version: str = ""
+    units: dict = field(default_factory=lambda: dict(UNITS))
+    metrics: dict | None = None
+    n_train: int = 0
+    n_test: int = 0
+    histogram: dict | None = None
+    per_trial: dict | None = None
+    examples: dict | None = None
+    extra: dict = field(default_factory=dict)
+    timing: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    error: str | None = None
+    traceback: str | None = None
+    schema: int = SCHEMA_VERSION
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def fold_name(self) -> str:
+        return "-".join(self.fold)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), default=_json_default)
+
+    @classmethod
+    def from_dict(cls, d: dict, source="<dict>") -> JobRecord:
+        if not isinstance(d, dict):
+            raise ValueError(f"corrupt result file {source}: not a JSON object")
+        schema = d.get("schema", 1)
+        if not isinstance(schema, int) or schema > SCHEMA_VERSION:
+            raise ValueError(f"result file {source} has schema {schema!r}; this pourbench reads up to "
+                             f"{SCHEMA_VERSION} (upgrade pourbench)")
+        names = {f.name for f in fields(cls)}
+        required = [f.name for f in fields(cls) if f.default is f.default_factory is MISSING]
+        missing = [k for k in required if k not in d]
+        if missing:
+            raise ValueError(f"corrupt result file {source}: missing {', '.join(missing)}")
+        rec = cls(**{k: v for k, v in d.items() if k in names})
+        if rec.status == "ok" and not isinstance(rec.metrics, dict):
+            raise ValueError(f"corrupt result file {source}: no metrics")
+        return rec
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def write_job(record: JobRecord, path: str | PathLike) -> Path:
+    """Write ``record`` to ``path`` atomically (a reader never sees half a file)."""
+    atomic_write_text(path, record.to_json())
+    return Path(path)
+
+
+def read_job(path: str | PathLike) -> JobRecord:
+    """Read a job file; raises ``ValueError`` naming the file when it is corrupt or incomplete."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"corrupt result file {path}: {exc}") from None
+    rec = JobRecord.from_dict(d, source=path)
+    if rec.key not in path.name:
+        raise ValueError(f"corrupt result file {path}: key does not match its name")
+    return rec
+
+
+def job_files(results_dir: str | PathLike) -> list[Path]:
+    """The job files of a results directory (``results_dir/jobs/*.json``), sorted."""
+    return sorted((Path(results_dir) / "jobs").glob("*.json"))
+
+
+def load_records(paths: Iterable[str | PathLike]) -> tuple[list[JobRecord], list[JobRecord]]:
+    """The finished (ok) and failed records among ``paths``; missing or corrupt files are left out."""
+    ok, failed = [], []
+    for p in paths:
+        p = Path(p)
+        if not p.exists():
+            continue
+        try:
+            rec = read_job(p)
+        except ValueError:
+            continue
+        (ok if rec.ok else failed).append(rec)
+    return ok, failed

@@ -1,0 +1,207 @@
+"""The paper's sequence networks and how they are trained (shared by ``lstm`` and ``frc``).
+
+Each network is an LSTM with 16 units and a fully connected output, with its initial
+state computed from the first input: ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``.
+
+Inputs are standardised with the training set's statistics (:class:`SequenceScaling`,
+stored with the model); targets of ``vel`` and ``frc`` are scaled by their training
+standard deviation.  Training: full batch, Adam, learning rate 0.01, computed over
+length buckets (:func:`train_network`), which gives the padded full batch's loss and
+gradient while skipping most padded steps.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .._utils import atomic_path
+
+PRESETS = {
+    "paper": {"vel": 4000, "stp": 2000, "frc": 2000},
+    "default": {"vel": 300, "stp": 150, "frc": 150},
+    "smoke": {"vel": 150, "stp": 80, "frc": 80},  # for tests on small datasets
+}
+NETWORKS = ("vel", "stp", "frc")
+
+
+def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
+    """Epochs per network: the ``preset``'s, overridden by ``epochs``."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(sorted(PRESETS))}")
+    unknown = set(epochs or {}) - set(NETWORKS)
+    if unknown:
+        raise ValueError(f"unknown network(s) {sorted(unknown)} in epochs; the networks are {', '.join(NETWORKS)}")
+    return {**PRESETS[preset], **(epochs or {})}
+
+
+def network_seeds(seed: int) -> dict:
+    """One seed per network, derived from ``seed``: each network keeps its own seed
+    whichever subset of them is trained (``frc`` alone for the learned environment gives
+    the same network as ``frc`` trained beside ``vel`` and ``stp``)."""
+    return dict(zip(NETWORKS, (int(s) for s in np.random.SeedSequence(seed).generate_state(len(NETWORKS)))))
+
+
+class SeqNet(nn.Module):
+    """LSTM + FC, with the paper's learned initial state ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``.
+
+    ``forward(x)``: ``(n, T, n_in) -> (n, T, n_out)``; ``step(x_t, state)``: one step of a
+    batch, ``(n, n_in) -> (n, n_out)``.
+    """
+
+    def __init__(self, n_in: int, n_out: int, hidden: int = 16):
+        super().__init__()
+        self.init = nn.Linear(n_in, hidden)
+        self.lstm = nn.LSTM(n_in, hidden, batch_first=True)
+        self.out = nn.Linear(hidden, n_out)
+
+    def initial_state(self, x1):
+        c0 = self.init(x1)
+        return torch.tanh(c0)[None], c0[None]
+
+    def forward(self, x):
+        h, _ = self.lstm(x, self.initial_state(x[:, 0]))
+        return self.out(h)
+
+    def step(self, x_t, state):
+        h, state = self.lstm(x_t[:, None], state)
+        return self.out(h[:, 0]), state
+
+
+@dataclass(frozen=True)
+class SequenceScaling:
+    """The training set's statistics: inputs ``[theta, force, z]`` (mean, sd per feature),
+    the rotation velocity's and the force's scale.
+
+    Computed over each trial's valid steps only (padding never enters).
+    """
+
+    x_mean: np.ndarray  # (10,)
+    x_std: np.ndarray  # (10,)
+    omega_std: float
+    f_mean: float
+    f_std: float
+
+    @classmethod
+    def from_dataset(cls, train) -> SequenceScaling:
+        L = train.lengths
+        valid = np.arange(train.t_max)[None, :] < L[:, None]
+        th, f, z = train.theta, train.force, train.context
+        raw = np.concatenate([th[valid][:, None], f[valid][:, None], np.repeat(z, L, axis=0)], axis=1)
+        sd = raw.std(0)
+        omega = np.diff(th, axis=1)
+        omega_valid = np.arange(train.t_max - 1)[None, :] < (L - 1)[:, None]
+        return cls(raw.mean(0), np.where(sd > 1e-9, sd, 1.0), float(omega[omega_valid].std()) or 1.0,
+                   float(f[valid].mean()), float(f[valid].std()) or 1.0)
+
+    def inputs(self, theta, force, z) -> np.ndarray:
+        """Standardised ``[theta, f, z]``: theta, force (n, T), z (n, 8) -> (n, T, 10)."""
+        zz = np.broadcast_to(z[:, None, :], theta.shape + (z.shape[1],))
+        x = np.concatenate([theta[..., None], force[..., None], zz], axis=-1)
+        return (x - self.x_mean) / self.x_std
+
+    def force_inputs(self, theta, z) -> np.ndarray:
+        """Standardised ``[theta, z]`` (``frc``'s input): (n, T), (n, 8) -> (n, T, 9)."""
+        keep = [0] + list(range(2, self.x_mean.size))
+        zz = np.broadcast_to(z[:, None, :], theta.shape + (z.shape[1],))
+        x = np.concatenate([theta[..., None], zz], axis=-1)
+        return (x - self.x_mean[keep]) / self.x_std[keep]
+
+
+@dataclass
+class TrainingLog:
+    loss: list
+    seconds: float
+
+
+def length_buckets(lengths: np.ndarray, n_buckets: int) -> list[np.ndarray]:
+    """Trial indices sorted by length and cut into ``n_buckets`` groups of similar length."""
+    order = np.argsort(lengths, kind="stable")
+    return [b for b in np.array_split(order, max(1, min(n_buckets, lengths.size))) if b.size]
+
+
+def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: float = 0.01,
+                  desc: str = "", progress: bool = True, buckets: int | None = None) -> TrainingLog:
+    """Full-batch Adam on one network; returns the loss per epoch.
+
+    ``kind`` is ``"regression"`` (y: (n, T)) or ``"classification"`` (y: (n, T) of 0/1).
+    ``lengths``: the number of valid steps of each trial for this loss.
+    ``buckets``: default one per 100 trials, at most 8 (each bucket costs one pass over
+    its time steps, so small batches gain nothing from splitting).
+
+    Each epoch is one full-batch gradient step, computed bucket by bucket: trials sorted
+    by length and cut into ``buckets`` groups, each padded only to its own longest trial.
+    The loss is a weighted sum over the groups, so loss and gradient equal the padded
+    full batch's (``buckets=1``) while far fewer padded steps are computed; on CPU this
+    is also much faster than ``pack_padded_sequence``, whose varying batch sizes cost
+    ~60x here (measured in ``benchmarks/bench_lstm.py``).
+    """
+    from tqdm.auto import tqdm
+
+    torch.manual_seed(seed)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    L = np.asarray(lengths)
+    n = L.size
+    if buckets is None:
+        buckets = int(np.clip(n // 100, 1, 8))
+    groups = []
+    total_steps = float(np.maximum(L, 0).sum())
+    for b in length_buckets(L, buckets):
+        Tb = min(max(int(L[b].max()), 1), x.shape[1])
+        idx = torch.as_tensor(b)
+        mask = (torch.arange(Tb)[None, :] < torch.as_tensor(L[b])[:, None]).to(x.dtype)
+        groups.append((x[idx, :Tb], y[idx, :Tb], mask))
+    losses = []
+    t0 = time.perf_counter()
+    bar = tqdm(range(epochs), desc=desc, disable=not progress, leave=False, mininterval=0.5)
+    for _ in bar:
+        opt.zero_grad()
+        total = 0.0
+        for xb, yb, mask in groups:
+            out = net(xb)
+            if kind == "regression":
+                err = (out[..., 0] - yb) ** 2
+                per = (err * mask).sum(1) / mask.sum(1).clamp(min=1)
+                part = per.sum() / n
+            else:
+                logp = torch.log_softmax(out, dim=-1)
+                nll = -logp.gather(-1, yb[..., None].long())[..., 0]
+                # the paper sums over steps and trials; the mean over valid steps has the
+                # same minimiser and keeps Adam's step independent of the data's size
+                part = (nll * mask).sum() / total_steps
+            part.backward()
+            total += float(part.detach())
+        opt.step()
+        losses.append(total)
+        bar.set_postfix(loss=f"{total:.4g}", refresh=False)
+    return TrainingLog(losses, time.perf_counter() - t0)
+
+
+def fit_network(key: str, x, y, lengths, kind: str, n_out: int, hidden: int, epochs: int, seed: int,
+                progress: bool) -> tuple[SeqNet, TrainingLog]:
+    """A new :class:`SeqNet` initialised from ``seed`` and trained on ``(x, y)``."""
+    torch.manual_seed(seed)
+    net = SeqNet(x.shape[-1], n_out, hidden)
+    yt = torch.tensor(y, dtype=torch.float32 if kind == "regression" else torch.int64)
+    return net, train_network(net, x, yt, lengths, kind, epochs, seed, desc=f"lstm {key}", progress=progress)
+
+
+def plot_training_curves(logs: dict, path) -> None:
+    """Training loss per epoch of each network in ``logs`` (name -> TrainingLog), as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(logs), figsize=(4 * len(logs), 3.2))
+    for ax, (k, log) in zip(np.atleast_1d(axes), logs.items()):
+        ax.plot(np.arange(1, len(log.loss) + 1), log.loss)
+        ax.set(yscale="log", xlabel="epoch", ylabel="training loss (standardised)", title=k)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

@@ -1,0 +1,154 @@
+"""The codebase's shape: one-way imports, a curated public API used by tests and benchmarks."""
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "pourbench"
+PUBLIC = ("pourbench.data", "pourbench.methods", "pourbench.eval", "pourbench.sim", "pourbench.testing")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path, source: str | None = None):
+    """(line, imported module) for every import in ``path``, at any depth (inside functions too)."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text() if source is None else source, str(path))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, alias.name
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            yield node.lineno, target
+            for alias in node.names:  # ``from . import _x`` imports a module too
+                yield node.lineno, f"{target}.{alias.name}"
+
+
+def _graph():
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {}
+    for name, path in modules.items():
+        deps = set()
+        for _, target in _imports(path):
+            # importing a.b.c runs a.b's __init__ first (unless the importer is inside a.b)
+            parts = target.split(".")
+            for k in range(1, len(parts) + 1):
+                dep = ".".join(parts[:k])
+                if dep in modules and dep != name and not name.startswith(dep + "."):
+                    deps.add(dep)
+        graph[name] = deps
+    # imports by name at run time: the lazy public names and the registry's built-ins
+    from pourbench import methods
+
+    graph["pourbench.methods"] |= {f"pourbench.methods{m}" for m in methods._LAZY.values()}
+    graph["pourbench.methods._registry"] |= {t.partition(":")[0] for t in methods.BUILTINS.values()}
+    return graph
+
+
+def _cycles(graph):
+    state, stack, cycles = {}, [], []
+
+    def visit(node):
+        state[node] = "open"
+        stack.append(node)
+        for dep in sorted(graph.get(node, ())):
+            if state.get(dep) == "open":
+                cycles.append(stack[stack.index(dep):] + [dep])
+            elif dep not in state:
+                visit(dep)
+        stack.pop()
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node)
+    return cycles
+
+
+def test_package_has_no_import_cycles():
+    cycles = _cycles(_graph())
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_the_cycle_check_can_fail():
+    # an import inside a function counts (a circle dodged that way is still a circle)
+    found = {t for _, t in _imports(PACKAGE / "eval" / "_report.py", "def f():\n    from ._harness import x\n")}
+    assert "pourbench.eval._harness" in found
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_layers_point_one_way():
+    """sim <- data <- methods <- eval: no lower layer imports a higher one."""
+    order = ["pourbench.sim", "pourbench.data", "pourbench.methods", "pourbench.eval"]
+    graph = _graph()
+    bad = []
+    for name, deps in graph.items():
+        mine = [i for i, layer in enumerate(order) if name == layer or name.startswith(layer + ".")]
+        if not mine:
+            continue
+        for dep in deps:
+            theirs = [i for i, layer in enumerate(order) if dep == layer or dep.startswith(layer + ".")]
+            if theirs and theirs[0] > mine[0]:
+                bad.append(f"{name} imports {dep}")
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
+def test_tests_and_benchmarks_use_only_public_names(folder):
+    offenders = []
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        if "build" in path.parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            targets = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            for t in targets:
+                if t.startswith("pourbench") and any(p.startswith("_") for p in t.split(".")):
+                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {t}")
+    assert not offenders, "\n".join(offenders)
+
+
+@pytest.mark.parametrize("package", PUBLIC)
+def test_public_api_is_curated_and_resolves(package):
+    mod = importlib.import_module(package)
+    names = mod.__all__
+    assert len(names) == len(set(names)), "duplicates in __all__"
+    for name in names:
+        assert not name.startswith("_")
+        assert getattr(mod, name) is not None
+
+
+def test_every_builtin_generator_class_is_public():
+    from pourbench import methods
+
+    for name, target in methods.BUILTINS.items():
+        cls_name = target.rpartition(":")[2]
+        assert cls_name in methods.__all__, f"{name}: {cls_name} not in pourbench.methods.__all__"
+        assert getattr(methods, cls_name) is methods.get_method_class(name)
+
+
+def test_no_test_like_names_in_the_package():
+    """pytest would collect a ``test_*`` function imported into a test module."""
+    offenders = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name.lower().startswith("test"):
+                offenders.append(f"{path.relative_to(ROOT)}: {node.name}")
+    assert not offenders, offenders
