@@ -16,7 +16,8 @@ from pourbench_example import TrapezoidGenerator  # noqa: E402
 GENERATORS = [
     get_method("lstm", preset="smoke", train_frc=False, progress=False),
     get_method("force-servo"), get_method("dmp"), get_method("gmr", n_components=5),
-    get_method("gmr-ds", n_components=5), get_method("fpca"), get_method("knn"), get_method("mean"),
+    get_method("gmr-ds", n_components=5), get_method("fpca"), get_method("promp", n_basis=10), get_method("knn"),
+    get_method("mean"),
     get_method("mean", barycenter=True), TrapezoidGenerator(),
 ]
 

@@ -103,3 +103,23 @@ def test_lock_step_kernel_with_uneven_schedules():
             got = dtw_pairs(X, sub, n_jobs=n_jobs)
             ref = [dtw(X[i], X[j]) for i, j in sub]
             assert np.array_equal(got, ref)  # the same operations in the same order, lane by lane
+
+
+def test_endings_partition_the_rollouts_and_upright_means_within_3_deg():
+    from pourbench.eval import ending, out_of_range
+
+    theta = np.array([[1.0, 40.0, 3.9, 3.9],    # stopped 2.9 deg from theta_1: upright
+                      [1.0, 40.0, 4.1, 4.1],    # stopped 3.1 deg away: tilted
+                      [1.0, 40.0, 60.0, 70.0],  # never stopped: cut
+                      [0.0, -6.0, 0.0, 0.0]])   # stopped upright, but dipped below -5 deg
+    lengths = np.array([3, 3, 4, 3])
+    fired = np.array([True, True, False, True])
+    e = ending(theta, lengths, fired)
+    np.testing.assert_array_equal(e["stopped"], [True, False, False, True])
+    np.testing.assert_array_equal(e["stopped_tilted"], [False, True, False, False])
+    np.testing.assert_array_equal(e["cut"], [False, False, True, False])
+    assert (e["stopped"].astype(int) + e["stopped_tilted"] + e["cut"] == 1).all()
+    # range [-5, 55 + 10]: only the cut rollout (70 deg) and the dip (-6 deg) leave it
+    np.testing.assert_array_equal(out_of_range(theta, lengths, 55.0), [False, False, True, True])
+    # padding past a rollout's length does not count
+    np.testing.assert_array_equal(out_of_range(theta, np.array([3, 3, 3, 1]), 55.0), [False] * 4)

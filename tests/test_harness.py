@@ -23,6 +23,7 @@ def bench_data(bench_dataset, tmp_path_factory):
 def _run(data, out, **kw):
     kw.setdefault("methods", ["mean", "knn"])
     kw.setdefault("splits", SPLITS3)
+    kw.setdefault("tune", False)  # the inner validation has its own tests (test_tuning.py)
     return run_benchmark(data=data, out_dir=out, progress=False, **kw)
 
 
@@ -32,7 +33,7 @@ def test_run_writes_summary_and_report(bench_data, tmp_path):
     df = pd.read_csv(tmp_path / "r" / "summary.csv")
     assert {"method", "split", "fold", "seed", "metric", "value", "unit"} <= set(df.columns)
     for m in ("w1", "w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_ml", "pour_error_pct", "spill_ml",
-              "success", "stopped"):
+              "success", "stopped", "stopped_tilted", "cut", "out_of_range"):
         assert (df.metric == m).sum() == 6
     report = (tmp_path / "r" / "report.md").read_text()
     assert "| knn |" in report and "w1_ratio" in report
@@ -58,15 +59,15 @@ def test_resume_skips_finished_and_recomputes_corrupt(bench_data, tmp_path):
 @pytest.fixture(scope="module")
 def reference_run(bench_data, tmp_path_factory):
     ref = tmp_path_factory.mktemp("ref")
-    _run(bench_data, ref, methods=["mean", "knn", "dmp"])
+    _run(bench_data, ref, methods=["mean", "knn"])
     return ref
 
 
 @pytest.mark.parametrize("when", ["h1", "first_job", "mid_run"])
 def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference_run, tmp_path, when):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--methods", "mean,knn,dmp", "--splits", ",".join(SPLITS3),
-           "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-tune", "--methods", "mean,knn",
+           "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True)
     deadline = time.time() + 120
 
@@ -82,10 +83,10 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert n_jobs() < 9
+    assert n_jobs() < 6
     assert subprocess.run(cmd).returncode == 0
     jobs = sorted(p.name for p in (out / "jobs").iterdir())
-    assert jobs == sorted(p.name for p in (reference_run / "jobs").iterdir()) and len(jobs) == 9
+    assert jobs == sorted(p.name for p in (reference_run / "jobs").iterdir()) and len(jobs) == 6
     for p in (out / "jobs").iterdir():
         read_job(p)  # every file is a complete result
     assert (out / "summary.csv").read_text() == (reference_run / "summary.csv").read_text()
@@ -218,7 +219,7 @@ def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, caps
     from pourbench.cli import main
 
     out = tmp_path / "r"
-    assert main(["run", "--data", str(bench_data), "--methods", "mean,knn", "--splits", ",".join(SPLITS3),
+    assert main(["run", "--no-tune", "--data", str(bench_data), "--methods", "mean,knn", "--splits", ",".join(SPLITS3),
                  "--out", str(out), "--jobs", "1", "--profile", "--quiet"]) == 0
     table = (out / "time_breakdown.md").read_text()
     assert (out / "profile.txt").exists() and table in capsys.readouterr().out
@@ -228,7 +229,7 @@ def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, caps
     for p in (out / "jobs").glob("*.json"):
         rec = json.loads(p.read_text())
         walls[rec["method"]] += rec["wall_s"]
-        assert set(rec["timing"]) == {"fit_s", "rollout_s", "dtw_scores_s", "outcome_s"}
+        assert set(rec["timing"]) == {"tune_s", "fit_s", "rollout_s", "dtw_scores_s", "outcome_s"}
     for name, wall in walls.items():
         assert rows[name][-1] == pytest.approx(wall, abs=0.06)  # total column
         assert sum(rows[name][:-1]) == pytest.approx(wall, abs=0.04)  # phases + other

@@ -18,7 +18,7 @@ PLUGIN = ROOT / "examples" / "pourbench-example-plugin"
 
 def test_registry_lists_builtins():
     names = available_methods()
-    for n in ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean"):
+    for n in ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean"):
         assert n in names
     assert isinstance(get_method("lstm", preset="smoke"), LSTMGenerator)
     with pytest.raises(KeyError, match="unknown method"):

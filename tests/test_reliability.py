@@ -25,31 +25,31 @@ def fake_methods(monkeypatch):
 
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
     rep = run_benchmark(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
-                        out_dir=tmp_path, progress=False)
+                        out_dir=tmp_path, progress=False, tune=False)
     failed = {read_job(f["path"]).method: f["error"] for f in rep.failed}
     assert set(failed) == {"diverges", "raisesinfit"}
     assert "non-finite" in failed["diverges"]
     assert "plugin exploded inside fit" in failed["raisesinfit"]
     df = pd.read_csv(tmp_path / "summary.csv")
     never = df[(df.method == "neverstops")].set_index("metric").value
-    assert never["stopped"] == 0.0  # cut at T_max and recorded as not stopped
-    assert set(df.method) == {"neverstops", "mean"} and (df.method == "mean").sum() == 11
+    assert never["stopped"] == 0.0 and never["cut"] == 1.0  # cut at T_max and recorded as such
+    assert set(df.method) == {"neverstops", "mean"} and (df.method == "mean").sum() == 14
 
 
 def test_same_seed_same_summary(data, tmp_path):
-    kw = dict(methods=["mean", "knn", "dmp"], splits=SPLIT + ["cup+material"], data=data, progress=False)
+    kw = dict(methods=["mean", "knn", "dmp"], splits=SPLIT + ["cup+material"], data=data, progress=False, tune=False)
     run_benchmark(out_dir=tmp_path / "a", **kw)
     run_benchmark(out_dir=tmp_path / "b", **kw)
     assert (tmp_path / "a" / "summary.csv").read_text() == (tmp_path / "b" / "summary.csv").read_text()
 
 
 def test_stale_results_are_not_mixed_in(data, tmp_path):
-    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False)
+    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
     # a result from another configuration (here: another version's key) sits beside it
     job = next((tmp_path / "jobs").glob("*.json"))
     stale = job.with_name(job.name.replace(job.name.split("__")[-1], "0123456789abcdef.json"))
     stale.write_text(job.read_text().replace('"key": "', '"key": "0123456789abcdef", "old": "'))
-    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False)
+    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
     df = pd.read_csv(tmp_path / "summary.csv")
     assert df.key.nunique() == 1 and df.key.iloc[0] != "0123456789abcdef"
 
@@ -67,7 +67,7 @@ def test_bad_dataset_rejected_before_any_job(bench_dataset, tmp_path, mutate, fi
     np.save(tmp_path / "bad.npy", arr)
     with pytest.raises(PourDataError, match=field):
         run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "bad.npy", out_dir=tmp_path / "r",
-                      progress=False)
+                      progress=False, tune=False)
     assert not (tmp_path / "r" / "jobs").exists()
 
 
@@ -76,4 +76,4 @@ def test_dataset_without_ground_truth_is_rejected(bench_dataset, tmp_path):
     np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
     with pytest.raises(ValueError, match="ground truth"):
         run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
-                      progress=False)
+                      progress=False, tune=False)

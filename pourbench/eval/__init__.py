@@ -4,7 +4,8 @@ Modules, in the order they depend on each other: ``_dtw``, ``_scores``, ``_outco
 (numerical, no pourbench state); ``_records`` (the job record and all result-file I/O)
 <- ``_report`` (``summary.csv``, ``report.md``) and ``_figures``; ``_harness`` (plans,
 runs and resumes jobs) uses them all; ``_card`` (the dataset card, realism statistics)
-uses ``_dtw``; ``_cli`` is the command line of ``run`` and ``figures``.
+uses ``_dtw``; ``_tuning`` (the inner validation every method's hyperparameters
+are chosen by) uses the numerical modules; ``_cli`` is the command line of ``run`` and ``figures``.
 """
 
 from ._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force, format_card,
@@ -13,19 +14,23 @@ from ._dtw import dtw, dtw_matrix, dtw_pairs
 from ._figures import make_figures
 from ._harness import (DEFAULT_METHODS, MIN_TEST_TRIALS, JobSpec, RunReport, demo_dtw_matrix, longest_first, plan_jobs,
                        run_benchmark, run_job, runnable_folds)
-from ._outcome import SUCCESS_TOLERANCE, outcome
+from ._outcome import SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, out_of_range, outcome
 from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records, read_job, write_job
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
 from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores
+from ._tuning import SEARCH_SPACES, TUNING_BUDGET, candidates, choose, inner_fold, tune, validation_scores
 
 __all__ = [
     # distances
     "dtw", "dtw_matrix", "dtw_pairs",
     # scores and outcome metrics
-    "h1_distances", "common_edges", "histogram", "histogram_scores", "N_BINS", "outcome", "SUCCESS_TOLERANCE",
+    "h1_distances", "common_edges", "histogram", "histogram_scores", "N_BINS",
+    "outcome", "ending", "out_of_range", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
     # the harness
     "run_benchmark", "plan_jobs", "longest_first", "run_job", "runnable_folds", "demo_dtw_matrix", "JobSpec",
     "RunReport", "DEFAULT_METHODS", "MIN_TEST_TRIALS",
+    # the shared inner validation
+    "tune", "candidates", "choose", "inner_fold", "validation_scores", "SEARCH_SPACES", "TUNING_BUDGET",
     # results: records, report, figures
     "JobRecord", "SCHEMA_VERSION", "UNITS", "read_job", "write_job", "load_records", "job_files",
     "summary_frame", "report_markdown", "write_outputs", "time_breakdown", "REPORT_METRICS", "make_figures",

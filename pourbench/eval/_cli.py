@@ -30,7 +30,7 @@ def _cmd_run(args):
     report = run_benchmark(methods=methods, splits=splits, fold_mode=args.folds, seeds=args.seeds,
                            preset=args.preset, env=args.env, data=args.data, out_dir=out, jobs=args.jobs,
                            backend=args.backend, scheduler=args.scheduler, force=args.force,
-                           progress=not args.quiet, figures_dir=args.figures)
+                           progress=not args.quiet, figures_dir=args.figures, tune=not args.no_tune)
     if args.profile:
         prof.disable()
         stats_path = Path(out) / "profile.txt"
@@ -84,6 +84,9 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--backend", choices=("loky", "dask"), default="loky")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
+    r.add_argument("--no-tune", action="store_true",
+                   help="fit every method with its default (or given) parameters, without the inner validation "
+                        "on training elements that chooses them (see README, 'Tuning')")
     r.add_argument("--profile", action="store_true",
                    help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
                         "(OUT/profile.txt)")

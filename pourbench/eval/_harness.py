@@ -29,12 +29,13 @@ from ..methods import get_method, rollout
 from ..sim import PhysicsEnv, PourParams
 from ._dtw import dtw_matrix
 from ._figures import make_figures
-from ._outcome import outcome
+from ._outcome import out_of_range, outcome
 from ._records import UNITS, JobRecord, read_job, write_job
 from ._report import write_outputs
 from ._scores import common_edges, h1_distances, histogram, histogram_scores
+from ._tuning import TUNING_BUDGET, candidates, tune
 
-DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "knn", "mean")
+DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean")
 MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
 N_EXAMPLES = 6
 PathLike = str | _OsPathLike
@@ -54,10 +55,13 @@ class JobSpec:
     dataset_hash: str
     out_dir: str
     threads: int = 1
+    tune: bool = False
 
     def key(self) -> str:
         ident = {"config": self.config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
                  "env": self.env, "preset": self.preset, "dataset": self.dataset_hash, "version": __version__}
+        if self.tune:  # what is searched is part of what determines the result
+            ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
     @property
@@ -130,7 +134,8 @@ def _summarise(scores, paired, out, lengths, demo_lengths):
             "pour_error_ml": float(np.median(np.abs(out["pour_error_ml"]))),
             "pour_error_pct": float(np.median(np.abs(out["pour_error_pct"]))),
             "spill_ml": float(np.mean(out["spill_ml"])), "success": float(np.mean(out["success"])),
-            "stopped": float(np.mean(out["stopped"])),
+            "stopped": float(np.mean(out["stopped"])), "stopped_tilted": float(np.mean(out["stopped_tilted"])),
+            "cut": float(np.mean(out["cut"])), "out_of_range": float(np.mean(out["out_of_range"])),
             "length_ratio": float(np.median(lengths / demo_lengths))}
 
 
@@ -145,7 +150,14 @@ def run_job(spec: JobSpec) -> dict:
         ds = _dataset(spec.dataset_path)
         train, test = split(ds, spec.split, spec.fold)
         D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
-        method = get_method(spec.method, **spec.params)
+        t0 = time.perf_counter()
+        params, tuning = dict(spec.params), None
+        if spec.tune:
+            # chosen on the training trials only; the lab's ground truth serves the validation
+            # rollouts (as a robot would), never the fit
+            params, tuning = tune(spec.method, spec.params, train, spec.split, spec.seed)
+        tune_s = time.perf_counter() - t0
+        method = get_method(spec.method, **params)
         t0 = time.perf_counter()
         # methods see what a real lab records, never the synthetic lab's ground truth
         method.fit(train.recorded(), seed=spec.seed)
@@ -173,6 +185,8 @@ def run_job(spec: JobSpec) -> dict:
         scoring_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         out = outcome(test, r.theta, r.lengths, r.stopped)
+        train_max = float(max(t.max() for t in train.theta_list()))
+        out["out_of_range"] = out_of_range(r.theta, r.lengths, train_max)
         outcome_s = time.perf_counter() - t0
         metrics = _summarise(scores, paired, out, r.lengths, test.lengths)
         bad = [k for k, v in metrics.items() if not np.isfinite(v)]
@@ -190,8 +204,10 @@ def run_job(spec: JobSpec) -> dict:
         record.examples = {"trial_id": [test.trial_ids[i] for i in ex],
                            "generated": [np.round(gen[i], 2).tolist() for i in ex],
                            "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
-        record.extra = {"training_errors": getattr(method, "training_errors_", None)}
-        record.timing = {"fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s, "outcome_s": outcome_s}
+        record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
+                        "tuning": tuning}
+        record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
+                         "outcome_s": outcome_s}
     except Exception as exc:
         record.status, record.metrics = "failed", None
         record.error, record.traceback = f"{type(exc).__name__}: {exc}", traceback.format_exc()
@@ -237,7 +253,7 @@ def runnable_folds(dataset: PourDataset, split_name: str, fold_mode: str) -> tup
 
 def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, methods: Sequence[str],
               splits: Sequence[str], fold_mode: str, seeds: int, preset: str, env: str, out_dir: PathLike,
-              threads: int, method_params: dict | None = None) -> list[JobSpec]:
+              threads: int, method_params: dict | None = None, tune: bool = False) -> list[JobSpec]:
     """One :class:`JobSpec` per (method, split, fold, seed), in that order."""
     specs = []
     fold_lists = {sp: runnable_folds(dataset, sp, fold_mode)[0] for sp in splits}
@@ -252,7 +268,7 @@ def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, m
             for fold in fold_lists[sp]:
                 for seed in range(seeds):
                     specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
-                                         str(dataset_path), dataset_hash, str(out_dir), threads))
+                                         str(dataset_path), dataset_hash, str(out_dir), threads, tune))
     return specs
 
 
@@ -260,11 +276,13 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
                   seeds: int = 1, preset: str = "default", env: str = "physics", data: PathLike | None = None,
                   out_dir: PathLike | None = None, jobs: int = 1, backend: str = "loky", scheduler: str | None = None,
                   force: bool = False, progress: bool = True, method_params: dict | None = None, data_seed: int = 0,
-                  figures_dir: PathLike | None = None) -> RunReport:
+                  figures_dir: PathLike | None = None, tune: bool = True) -> RunReport:
     """Run (or resume) a benchmark; see ``pourbench run --help``.
 
     Writes the job records into ``out_dir/jobs/``, ``summary.csv`` and ``report.md``
-    into ``out_dir``, and the figures into ``figures_dir`` when given.
+    into ``out_dir``, and the figures into ``figures_dir`` when given.  With ``tune``, each
+    job chooses its method's hyperparameters by the inner validation of
+    :mod:`pourbench.eval._tuning` on its training trials (what was chosen is in the record).
     """
     from tqdm.auto import tqdm
 
@@ -295,7 +313,7 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
     _DATASETS[str(ds_path)] = ds
     threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
     specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
-                      threads, method_params)
+                      threads, method_params, tune)
     report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):

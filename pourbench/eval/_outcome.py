@@ -12,6 +12,33 @@ SPILL_TOLERANCE_ML = 1e-6
 
 
 SETTLE_STEPS = 60  # 1 s held at the final angle: what is still running over the lip lands
+UPRIGHT_TOLERANCE_DEG = 3.0  # a stop within this of theta_1 ends the pour upright
+RANGE_MARGIN_DEG = (5.0, 10.0)  # a rollout stays within [-5, max training angle + 10]
+
+
+def ending(theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray) -> dict:
+    """How each rollout ended: three boolean arrays, exactly one true per rollout.
+
+    ``stopped``: the method's own stop fired with theta within ``UPRIGHT_TOLERANCE_DEG`` of
+    ``theta_1``; ``stopped_tilted``: it fired anywhere else (a method's own time limit
+    included); ``cut``: the rollout reached ``T_max`` without a stop.
+
+    theta : (n, T) padded rollouts; lengths : (n,); stopped : (n,) whether the stop fired.
+    """
+    theta = np.asarray(theta, float)
+    lengths = np.asarray(lengths)
+    fired = np.asarray(stopped, bool)
+    last = theta[np.arange(len(lengths)), lengths - 1]
+    upright = np.abs(last - theta[:, 0]) <= UPRIGHT_TOLERANCE_DEG
+    return {"stopped": fired & upright, "stopped_tilted": fired & ~upright, "cut": ~fired}
+
+
+def out_of_range(theta: np.ndarray, lengths: np.ndarray, train_max_deg: float) -> np.ndarray:
+    """Per rollout: whether it left ``[-5 deg, train_max_deg + 10 deg]`` at any step."""
+    theta = np.asarray(theta, float)
+    valid = np.arange(theta.shape[1])[None, :] < np.asarray(lengths)[:, None]
+    low, high = -RANGE_MARGIN_DEG[0], train_max_deg + RANGE_MARGIN_DEG[1]
+    return np.any(((theta < low) | (theta > high)) & valid, axis=1)
 
 
 def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:
@@ -23,7 +50,8 @@ def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: 
 
     Returns per-trial arrays: ``poured_ml``, ``pour_error_ml`` (generated minus the
     demonstration's poured volume), ``pour_error_pct``, ``spill_ml``, ``success``
-    (within 10 % and no spill) and ``stopped``.
+    (within 10 % and no spill) and how the rollout ended (:func:`ending`: ``stopped``,
+    ``stopped_tilted``, ``cut``).
     """
     lengths = np.asarray(lengths)
     env = PhysicsEnv(test, noise=False, seed=seed)
@@ -44,4 +72,4 @@ def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: 
     pct = 100.0 * err / np.maximum(target, 1e-9)
     success = (np.abs(pct) <= 100 * SUCCESS_TOLERANCE) & (spill <= SPILL_TOLERANCE_ML)
     return {"poured_ml": poured, "pour_error_ml": err, "pour_error_pct": pct, "spill_ml": spill,
-            "success": success, "stopped": np.asarray(stopped, bool)}
+            "success": success, **ending(theta, lengths, stopped)}

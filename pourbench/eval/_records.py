@@ -24,7 +24,8 @@ from .._utils import atomic_write_text
 SCHEMA_VERSION = 1
 UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
          "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
-         "stopped": "fraction", "length_ratio": "1"}
+         "stopped": "fraction", "stopped_tilted": "fraction", "cut": "fraction", "out_of_range": "fraction",
+         "length_ratio": "1"}
 
 
 @dataclass

@@ -14,7 +14,8 @@ from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
 
-REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped")
+REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
+                  "stopped_tilted", "cut", "out_of_range")
 
 
 def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
@@ -54,7 +55,10 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
                   "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
                   "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
                   "pour_error_pct: median |poured - demonstrated| (%); spill_ml: mean spill (mL); "
-                  "success: fraction within 10 % and without spill; stopped: fraction that stopped on their own.", ""]
+                  "success: fraction within 10 % and without spill; stopped: fraction whose own stop fired with theta "
+                  "within 3 deg of theta_1; stopped_tilted: fired anywhere else (a method's own time limit "
+                  "included); cut: reached T_max (the three sum to 1); out_of_range: fraction that left "
+                  "[-5 deg, the training demos' largest angle + 10 deg].", ""]
         methods = list(dict.fromkeys(df.method))
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:

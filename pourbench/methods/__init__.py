@@ -1,7 +1,7 @@
 """Trajectory generators behind one interface, the numerical cores, and the registry.
 
 Modules, in the order they depend on each other: ``_base`` (the interface) <-
-``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca`` (no
+``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca``, ``_promp`` (no
 pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
 <- ``_baselines``; ``_networks`` (the paper's LSTMs and their training) <-
 ``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_force_servo``;
@@ -24,12 +24,14 @@ _LAZY = {
     # the built-in generators
     "LSTMGenerator": "._lstm", "ForceServo": "._force_servo", "DMPGenerator": "._baselines",
     "GMRGenerator": "._baselines", "GMRDynamicGenerator": "._baselines", "FPCAGenerator": "._baselines",
+    "ProMPGenerator": "._baselines",
     "KNNGenerator": "._baselines", "MeanGenerator": "._baselines",
     # shared machinery of the baselines
     "ContextRegressor": "._contextual", "ParametricOpenLoop": "._contextual", "time_normalise": "._contextual",
     # the numerical cores
     "DMP": "._dmp", "GMR": "._gmr", "FPCA": "._fpca", "integrate": "._dmp", "fit_forcing_weights": "._dmp",
     "canonical_alpha": "._dmp", "basis_centers_widths": "._dmp",
+    "ProMP": "._promp",
     # the paper's networks and the learned environment
     "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
     "train_network": "._networks", "PRESETS": "._networks", "stop_labels": "._lstm",

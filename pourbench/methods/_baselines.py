@@ -1,10 +1,11 @@
 """The classical baselines as pouring methods, each generalising over the context ``z``:
-DMP, time-indexed GMR, dynamical GMR (with force feedback), functional PCA, and the two
-floors (nearest-neighbour replay, mean trajectory).
+DMP, time-indexed GMR, dynamical GMR (with force feedback), functional PCA, contextual
+ProMP, and the two floors (nearest-neighbour replay, mean trajectory).
 
-Default hyperparameters were chosen by ``benchmarks/validate_hyperparams.py``: an inner
-validation on the ``cup`` split's training set only (one training cup held out), scored
-by the median pour error in PhysicsEnv; its table is in ``results/validation/``.
+In a benchmark run each method's hyperparameters are chosen per job by the shared inner
+validation (:mod:`pourbench.eval._tuning`: held-out training elements, closed-loop
+W1-ratio and pour error, the same budget for every method); the defaults here are the
+first candidate of each search space.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from ._contextual import N_NORMALISED, ContextRegressor, ParametricOpenLoop, dur
 from ._dmp import DMP, integrate
 from ._fpca import FPCA
 from ._gmr import GMR
+from ._promp import ProMP
 
 
 class DMPGenerator(ParametricOpenLoop):
@@ -28,16 +30,19 @@ class DMPGenerator(ParametricOpenLoop):
 
     name = "dmp"
 
-    def __init__(self, n_basis: int = 40, alpha_z: float = 25.0, regressor="kernel_ridge"):
+    def __init__(self, n_basis: int = 40, alpha_z: float = 25.0, weights_fit: str = "lwr",
+                 regressor="kernel_ridge"):
         self.n_basis = n_basis
         self.alpha_z = alpha_z
+        self.weights_fit = weights_fit
         self.regressor = regressor
 
     def _demo_parameters(self, train, seed):
         rows = []
         for th in train.theta_list():
             y = th - th[0]
-            dmp = DMP(self.n_basis, self.alpha_z).fit(y[:, None], np.arange(y.size) * train.dt)
+            dmp = DMP(self.n_basis, self.alpha_z, weights_fit=self.weights_fit).fit(y[:, None],
+                                                                                   np.arange(y.size) * train.dt)
             rows.append(np.concatenate([dmp.weights_[:, 0], [y[-1], y.max(), np.log(y.size)]]))
         ref = DMP(self.n_basis, self.alpha_z).fit(np.zeros((3, 1)))
         self.alpha_x_, self.centers_, self.widths_ = ref.alpha_x_, ref.centers_, ref.widths_
@@ -61,33 +66,77 @@ class DMPGenerator(ParametricOpenLoop):
 
 
 class GMRGenerator(ParametricOpenLoop):
-    """Time-indexed GMR: a GMM over ``[s, z, theta]`` (``s`` normalised time) conditioned
-    on ``[s, z]``; the duration is regressed on ``z``."""
+    """Time-indexed GMR per context neighbourhood.
+
+    For a test context, the ``n_neighbors`` training demonstrations nearest in
+    standardised ``z`` are pooled as points ``[s, theta - theta_1]`` (``s`` normalised time,
+    ``n_time`` samples per demo) and a GMM with ``n_components`` is fitted to them; the
+    trajectory is its GMR conditional mean of theta given ``s``.  The duration is regressed
+    on ``z``.
+
+    Why not one GMM over ``[s, z, theta]`` conditioned on ``[s, z]``: ``z`` takes a few
+    dozen distinct values (one per cup x container x material), so EM spends the
+    components on the context's clusters and few are left along time; the conditional
+    means came out as straight ramps.  Within a neighbourhood the context is nearly
+    constant and every component lies along the time axis, which is the setting GMR's
+    time-indexed form was made for.  The conditional mean blends Gaussians, so the curve is
+    smooth, starts where the demos start (upright) and stays within their range.
+    Neighbourhoods shared by several test contexts are fitted once.
+    """
 
     name = "gmr"
 
-    def __init__(self, n_components: int = 12, n_time: int = 40, reg_covar: float = 0.02,
+    def __init__(self, n_components: int = 8, n_neighbors: int = 15, n_time: int = 50, reg_covar: float = 1e-3,
                  regressor="kernel_ridge"):
         self.n_components = n_components
+        self.n_neighbors = n_neighbors
         self.n_time = n_time
         self.reg_covar = reg_covar
         self.regressor = regressor
 
     def _demo_parameters(self, train, seed):
-        curves = time_normalise([t - t[0] for t in train.theta_list()], self.n_time)
-        s = np.linspace(0, 1, self.n_time)
-        n = len(curves)
-        X = np.column_stack([np.tile(s, n), np.repeat(train.context, self.n_time, axis=0), curves.ravel()])
-        self.gmr_ = GMR(self.n_components, reg_covar=self.reg_covar, random_state=seed).fit(X)
+        self.curves_ = time_normalise([t - t[0] for t in train.theta_list()], self.n_time)
+        self.z_scaler_ = StandardScaler().fit(train.context)
+        self.z_ = self.z_scaler_.transform(train.context)
+        self.seed_ = int(seed)
+        self._local = {}
         return np.log(train.lengths)[:, None]
+
+    def _local_curve(self, neighbours) -> np.ndarray:
+        key = tuple(sorted(int(i) for i in neighbours))
+        if key not in self._local:
+            # each curve is extended by its own rest before s = 0 and after s = 1, so the
+            # components at the ends are anchored (a component's linear regression on s
+            # would otherwise overshoot at the clock's boundary, where the demos rest)
+            pad = max(2, self.n_time // 10)
+            step = 1.0 / (self.n_time - 1)
+            s = np.linspace(-pad * step, 1.0 + pad * step, self.n_time + 2 * pad)
+            curves = self.curves_[list(key)]
+            ext = np.concatenate([np.repeat(curves[:, :1], pad, 1), curves, np.repeat(curves[:, -1:], pad, 1)], 1)
+            X = np.column_stack([np.tile(s, len(key)), ext.ravel()])
+            k = min(self.n_components, len(key) * self.n_time // 10)
+            gmr = GMR(k, reg_covar=self.reg_covar, random_state=self.seed_).fit(X)
+            grid = np.linspace(0.0, 1.0, N_NORMALISED)
+            self._local[key] = gmr.predict(grid[:, None], [0])[:, 0]
+        return self._local[key]
 
     def _trajectories(self, P, contexts):
         steps = duration_steps(P[:, 0], contexts.t_max)
-        s = np.linspace(0, 1, N_NORMALISED)
-        n = contexts.n
-        given = np.column_stack([np.tile(s, n), np.repeat(contexts.z, s.size, axis=0)])
-        curves = self.gmr_.predict(given, list(range(1 + contexts.z.shape[1]))).reshape(n, s.size)
-        return [resample(c, k) for c, k in zip(curves, steps)]
+        q = self.z_scaler_.transform(contexts.z)
+        k = min(self.n_neighbors, len(self.z_))
+        d = ((q[:, None, :] - self.z_[None]) ** 2).sum(-1)
+        # ties broken by index, so the neighbourhood (and its cached fit) is deterministic
+        nearest = np.argsort(d, axis=1, kind="stable")[:, :k]
+        return [resample(self._local_curve(nb), n) for nb, n in zip(nearest, steps)]
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_local", None)  # a cache, rebuilt on use
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._local = {}
 
 
 class FPCAGenerator(ParametricOpenLoop):
@@ -108,6 +157,32 @@ class FPCAGenerator(ParametricOpenLoop):
     def _trajectories(self, P, contexts):
         steps = duration_steps(P[:, -1], contexts.t_max)
         curves = self.fpca_.inverse_transform(P[:, :-1], N_NORMALISED)
+        return [resample(c, k) for c, k in zip(curves, steps)]
+
+
+class ProMPGenerator(OpenLoopGenerator):
+    """Contextual ProMP: a joint Gaussian over the basis weights of each time-normalised
+    demo (relative to its start), its log duration and ``z``, conditioned on the test
+    context; the trajectory is the conditional mean (Paraschos et al.; core:
+    :class:`~pourbench.methods.ProMP`)."""
+
+    name = "promp"
+
+    def __init__(self, n_basis: int = 20, reg_covar: float = 1e-4, shrinkage=0.0):
+        self.n_basis = n_basis
+        self.reg_covar = reg_covar
+        self.shrinkage = shrinkage
+
+    def fit(self, train, seed: int = 0):
+        curves = time_normalise([t - t[0] for t in train.theta_list()])
+        self.promp_ = ProMP(self.n_basis, reg_covar=self.reg_covar, shrinkage=self.shrinkage).fit(
+            curves, context=train.context, outputs=np.log(train.lengths)[:, None])
+        return self
+
+    def plan(self, contexts):
+        weights, log_steps, _ = self.promp_.condition(contexts.z)
+        curves = self.promp_.trajectory(weights, N_NORMALISED)
+        steps = duration_steps(log_steps[:, 0], contexts.t_max)
         return [resample(c, k) for c, k in zip(curves, steps)]
 
 
@@ -163,58 +238,93 @@ class MeanGenerator(OpenLoopGenerator):
 
 
 class GMRDynamicGenerator(TrajectoryGenerator):
-    """Dynamical GMR with force feedback: a GMM over ``[theta, f, z, omega]``,
-    conditioned on the current ``[theta_t, f_t, z]`` to give ``omega_t``.
+    """Dynamical GMR with force feedback: ``omega = GMR(theta - theta_1, q)``, where
+    ``q = (f_init - f) / (f_init - f_final)`` is the poured fraction the sensed force
+    shows (0 before the pour, 1 once the target weight has left), plus an attractor that
+    brings the cup back upright.
 
-    Stops when the motion has returned near its start after having poured (peak above
-    ``theta_1 + pour_angle``, back below ``theta_1 + return_angle``), or at the duration
-    regressed on ``z`` (times ``duration_margin``).
+    The flow is learned from the demonstrations' moving phases as a GMM over
+    ``[theta - theta_1, q, omega]`` conditioned on the first two.  Using the force's
+    progress ``q`` instead of raw ``f`` and ``z`` keeps the state two-dimensional and
+    normalised across cups and amounts, so the mixture's components cover the pour's
+    phases rather than the contexts' clusters.
+
+    Stability by construction (the state is bounded and the pour ends):
+
+    * before the return the state stays in ``[theta_1, theta_1 + max excursion of the
+      training demos]`` (the demonstrated workspace; the flow is cut at its edges);
+    * the return starts once ``q`` reaches ``q_return`` (learned: the median of ``q`` at
+      each demo's peak) or once the duration regressed on ``z`` times
+      ``duration_margin`` has passed;
+    * while returning, ``omega = clip(min(omega_GMR, -(theta - theta_1) dt / return_tau),
+      -(theta - theta_1), 0)``: at least an exponential approach to ``theta_1`` with time
+      constant ``return_tau``, faster where the demonstrations return faster, never past
+      upright;
+    * it stops once back within ``stop_tolerance`` deg of ``theta_1``.
     """
 
     name = "gmr-ds"
     uses_force_feedback = True
 
-    def __init__(self, n_components: int = 16, reg_covar: float = 0.1, subsample: int = 4,
-                 pour_angle: float = 20.0, return_angle: float = 3.0, duration_margin: float = 1.2,
+    def __init__(self, n_components: int = 10, reg_covar: float = 1e-3, subsample: int = 2,
+                 return_tau: float = 0.3, stop_tolerance: float = 0.5, duration_margin: float = 1.3,
                  regressor="kernel_ridge"):
         self.n_components = n_components
         self.reg_covar = reg_covar
         self.subsample = subsample
-        self.pour_angle = pour_angle
-        self.return_angle = return_angle
+        self.return_tau = return_tau
+        self.stop_tolerance = stop_tolerance
         self.duration_margin = duration_margin
         self.regressor = regressor
 
+    @staticmethod
+    def _progress(f, z) -> np.ndarray:
+        drop = np.maximum(z[..., 0] - z[..., 2], 1e-6)
+        return (z[..., 0] - f) / drop
+
     def fit(self, train, seed: int = 0):
-        rows = []
+        rows, q_peak, excursion = [], [], []
         for i, L in enumerate(train.lengths):
             th, f = train.theta[i, :L], train.force[i, :L]
+            rel = th - th[0]
+            q = self._progress(f, train.context[i])
             omega = np.diff(th)
             # leave out the still phases before and after the motion: there omega = 0
             # at the very states where the motion must start, a fixed point of the flow
-            moving = np.flatnonzero(np.abs(th - th[0]) > 0.5)
+            moving = np.flatnonzero(np.abs(rel) > 0.5)
             first = moving[0] if moving.size else 0
             last = min(moving[-1] if moving.size else L - 2, L - 2)
             k = np.arange(first, last + 1, self.subsample)
-            rows.append(np.column_stack([th[k], f[k], np.repeat(train.context[i][None], k.size, 0), omega[k]]))
+            rows.append(np.column_stack([rel[k], q[k], omega[k]]))
+            q_peak.append(q[int(np.argmax(rel))])
+            excursion.append(rel.max())
         self.gmr_ = GMR(self.n_components, reg_covar=self.reg_covar, random_state=seed).fit(np.concatenate(rows))
-        self.n_given_ = 2 + train.context.shape[1]
+        self.q_return_ = float(np.median(q_peak))
+        self.max_excursion_ = float(np.max(excursion))
         self.duration_ = ContextRegressor(self.regressor, seed).fit(train.context, np.log(train.lengths)[:, None])
         return self
 
     def reset(self, contexts):
         self._z = np.array(contexts.z, float, copy=True)
         self._start = np.array(contexts.theta_1, float, copy=True)
-        self._limit = np.minimum(np.exp(self.duration_.predict(self._z)[:, 0]) * self.duration_margin, contexts.t_max)
-        self._peaked = np.zeros(contexts.n, bool)
+        self._dt = contexts.dt
+        # the return must fit before T_max: 6 time constants take any tilt to within 0.5 deg
+        latest = contexts.t_max - 1 - int(np.ceil(6 * self.return_tau / contexts.dt))
+        self._limit = np.minimum(np.exp(self.duration_.predict(self._z)[:, 0]) * self.duration_margin,
+                                 max(latest, 1))
+        self._returning = np.zeros(contexts.n, bool)
         self._t = 0
 
     def step(self, theta_t, f_t):
         theta_t = np.asarray(theta_t, float)
-        given = np.column_stack([theta_t, np.asarray(f_t, float), self._z])
-        omega = self.gmr_.predict(given, list(range(self.n_given_)))[:, 0]
+        rel = theta_t - self._start
+        q = self._progress(np.asarray(f_t, float), self._z)
+        omega = self.gmr_.predict(np.column_stack([rel, q]), [0, 1])[:, 0]
         self._t += 1
-        self._peaked |= theta_t > self._start + self.pour_angle
-        nxt = theta_t + omega
-        stop = (self._peaked & (nxt < self._start + self.return_angle)) | (self._t + 1 >= self._limit)
+        self._returning |= (q >= self.q_return_) | (self._t >= self._limit)
+        # pour phase: within the demonstrated workspace [theta_1, theta_1 + max excursion]
+        pour = np.clip(omega, -rel, self.max_excursion_ - rel)
+        back = np.clip(np.minimum(omega, -rel * self._dt / self.return_tau), -rel, 0.0)
+        omega = np.where(self._returning, back, pour)
+        stop = self._returning & (np.abs(rel + omega) <= self.stop_tolerance)
         return omega, stop

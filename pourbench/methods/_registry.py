@@ -25,6 +25,7 @@ BUILTINS = {
     "gmr": "pourbench.methods._baselines:GMRGenerator",
     "gmr-ds": "pourbench.methods._baselines:GMRDynamicGenerator",
     "fpca": "pourbench.methods._baselines:FPCAGenerator",
+    "promp": "pourbench.methods._baselines:ProMPGenerator",
     "knn": "pourbench.methods._baselines:KNNGenerator",
     "mean": "pourbench.methods._baselines:MeanGenerator",
     "force-servo": "pourbench.methods._force_servo:ForceServo",
