@@ -5,18 +5,30 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test lint bench figures clean
+.PHONY: setup run results test lint bench figures clean
+
+# TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
+# that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
+TORCH_INDEX ?=
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
+	if [ -n "$(TORCH_INDEX)" ]; then $(BIN)/pip install --quiet torch==2.13.0 --index-url "$(TORCH_INDEX)"; fi
 	$(BIN)/pip install --quiet -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
 setup: $(STAMP)
 
+# the main job: the default benchmark computed here, from scratch, into a git-ignored
+# directory (rerun: it resumes), then compared with the committed results/default
 run: $(STAMP)
-	$(BIN)/pourbench run --figures paper_figs
+	$(BIN)/pourbench run --out results/local --figures results/local/figures
+	$(BIN)/pourbench compare results/local results/default
+
+# regenerate the committed results (results/default, paper_figs) after a change
+results: $(STAMP)
+	$(BIN)/pourbench run --out results/default --figures paper_figs --profile
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,4 +1,9 @@
-"""The ``pourbench`` command."""
+"""The ``pourbench`` command.
+
+Exit codes: 0 success; 1 some jobs failed (each is listed; the others completed), or
+``compare`` found a difference beyond its tolerance; 2 a usage or input error (one line
+``pourbench: error: ...``, found before any expensive work starts).
+"""
 
 from __future__ import annotations
 
@@ -9,9 +14,16 @@ from pathlib import Path
 
 
 def _load_dataset(path, seed=0, lab="v2"):
-    from .data import load, synthetic_dataset
+    from .data import PourDataError, load, synthetic_dataset
 
-    return synthetic_dataset(seed=seed, lab=lab) if path is None else load(path)
+    if path is None:
+        return synthetic_dataset(seed=seed, lab=lab)
+    try:
+        return load(path)
+    except PourDataError:
+        raise
+    except Exception as exc:  # a file that is not what its suffix says
+        raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=path) from None
 
 
 def _cmd_data_generate(args):
@@ -59,18 +71,28 @@ def _cmd_methods(args):
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``pourbench: error: ...``, exit 2), like every other usage error."""
+
+    def error(self, message):
+        self.exit(2, f"pourbench: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     from .data import LAB_VERSION, LAB_VERSIONS
 
-    p = argparse.ArgumentParser(prog="pourbench", description="Benchmark of pouring trajectory generators.")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="pourbench", description="Benchmark of pouring trajectory generators.",
+                epilog="exit codes: 0 ok; 1 some jobs failed (or compare found a difference); 2 usage or input error")
+    p.add_argument("--version", action="version", version=f"pourbench {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     data = sub.add_parser("data", help="generate, describe or ingest datasets").add_subparsers(
         dest="data_cmd", required=True)
     g = data.add_parser("generate", help="run the synthetic lab")
     g.add_argument("--out", required=True, help="output .npz")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--n-trials", type=int, default=1138)
+    g.add_argument("--seed", type=int, default=0, help="the lab's seed (default 0, the committed dataset)")
+    g.add_argument("--n-trials", type=int, default=1138, help="number of trials (default 1138, the paper's)")
     g.add_argument("--lab", choices=LAB_VERSIONS, default=LAB_VERSION,
                    help="the lab's version: v2 (current) or v1 (the first lab, bit for bit, for comparison)")
     g.add_argument("--raw", action="store_true", help="also write the raw sensor streams (CSV)")
@@ -84,8 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--json", help="also write the statistics as JSON")
     d.set_defaults(func=_cmd_data_describe)
     i = data.add_parser("ingest", help="turn raw lab streams into a dataset")
-    i.add_argument("raw_dir")
-    i.add_argument("--out", required=True)
+    i.add_argument("raw_dir", help="a raw directory: trials.csv, ft/<id>.csv, tracker/<id>.csv")
+    i.add_argument("--out", required=True, help="output .npz")
     i.set_defaults(func=_cmd_data_ingest)
 
     m = sub.add_parser("methods", help="list available methods")
@@ -100,10 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from .data import PourDataError
+    from .eval import UsageError
 
     try:
         return int(args.func(args) or 0)
-    except PourDataError as exc:
+    except (PourDataError, UsageError) as exc:
         print(f"pourbench: error: {exc}", file=sys.stderr)
         return 2
 

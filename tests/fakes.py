@@ -54,9 +54,11 @@ class Spy(_Fake):
 
     name = "spy"
     seen = {}
+    fits = 0
 
     def fit(self, train, seed=0):
         Spy.seen["train"] = train
+        Spy.fits += 1
         return super().fit(train, seed)
 
     def reset(self, contexts):

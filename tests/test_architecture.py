@@ -120,7 +120,9 @@ def test_tests_and_benchmarks_use_only_public_names(folder):
             elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
                 targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
             for t in targets:
-                if t.startswith("pourbench") and any(p.startswith("_") for p in t.split(".")):
+                # __version__ and other dunders are public by convention
+                private = [p for p in t.split(".") if p.startswith("_") and not p.endswith("__")]
+                if t.startswith("pourbench") and private:
                     offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {t}")
     assert not offenders, "\n".join(offenders)
 

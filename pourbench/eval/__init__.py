@@ -5,7 +5,9 @@ Modules, in the order they depend on each other: ``_dtw``, ``_scores``, ``_outco
 <- ``_report`` (``summary.csv``, ``report.md``) and ``_figures``; ``_harness`` (plans,
 runs and resumes jobs) uses them all; ``_card`` (the dataset card, realism statistics)
 uses ``_dtw``; ``_tuning`` (the inner validation every method's hyperparameters
-are chosen by) uses the numerical modules; ``_cli`` is the command line of ``run`` and ``figures``.
+are chosen by) uses the numerical modules; ``_runfile`` (a run's request, checked) and
+``_compare`` (does a run reproduce another) read records; ``_cli`` is the command line
+of ``run``, ``figures`` and ``compare``.
 """
 
 from ._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force, format_card,
@@ -18,6 +20,8 @@ from ._outcome import SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, out_of_r
 from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records, read_job, write_job
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
 from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores
+from ._compare import TOLERANCES, Comparison, compare_results
+from ._runfile import RunConfig, UsageError, build_config, parse_value, read_run_file
 from ._tuning import SEARCH_SPACES, TUNING_BUDGET, candidates, choose, inner_fold, tune, validation_scores
 
 __all__ = [
@@ -29,6 +33,9 @@ __all__ = [
     # the harness
     "run_benchmark", "plan_jobs", "longest_first", "run_job", "runnable_folds", "demo_dtw_matrix", "JobSpec",
     "RunReport", "DEFAULT_METHODS", "MIN_TEST_TRIALS",
+    # what a run is asked to do, and whether it reproduces another
+    "RunConfig", "UsageError", "build_config", "parse_value", "read_run_file", "compare_results", "Comparison",
+    "TOLERANCES",
     # the shared inner validation
     "tune", "candidates", "choose", "inner_fold", "validation_scores", "SEARCH_SPACES", "TUNING_BUDGET",
     # results: records, report, figures

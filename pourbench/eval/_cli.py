@@ -1,4 +1,4 @@
-"""CLI commands of the evaluation side (``run``, ``figures``)."""
+"""CLI commands of the evaluation side (``run``, ``figures``, ``compare``)."""
 
 from __future__ import annotations
 
@@ -6,31 +6,51 @@ import sys
 from pathlib import Path
 
 from .._utils import atomic_path, atomic_write_text
-from ..data import SPLITS
+from ..data import SPLITS, PourDataError, load
+from ._compare import compare_results
 from ._figures import make_figures
-from ._harness import DEFAULT_METHODS, run_benchmark
+from ._harness import run_benchmark
 from ._records import job_files, load_records
 from ._report import time_breakdown
+from ._runfile import ENVS, FOLD_MODES, UsageError, build_config
 
 
 def _csv(value):
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
+def _check_data(path) -> None:
+    """The ``--data`` file must load as a dataset (found before any work starts)."""
+    try:
+        load(path)
+    except PourDataError as exc:
+        raise UsageError(str(exc)) from None
+    except Exception as exc:  # a file that is not what its suffix says
+        raise UsageError(f"{path}: not a readable dataset ({type(exc).__name__}: {exc})") from None
+
+
 def _cmd_run(args):
-    methods = _csv(args.methods) if args.methods else list(DEFAULT_METHODS)
-    splits = _csv(args.splits) if args.splits else list(SPLITS)
+    cfg = build_config(methods=_csv(args.methods) if args.methods else None, sets=args.set, run_file=args.config,
+                       splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
+                       preset=args.preset, env=args.env, tune=False if args.no_tune else None)
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.data is not None:
+        _check_data(args.data)
     out = args.out or f"results/{args.name}"
+    Path(out).mkdir(parents=True, exist_ok=True)
+    cfg.write(out)
     if args.profile:
         import cProfile
         import pstats
 
         prof = cProfile.Profile()
         prof.enable()
-    report = run_benchmark(methods=methods, splits=splits, fold_mode=args.folds, seeds=args.seeds,
-                           preset=args.preset, env=args.env, data=args.data, out_dir=out, jobs=args.jobs,
+    report = run_benchmark(methods=cfg.methods, splits=cfg.splits, fold_mode=cfg.folds, seeds=cfg.seeds,
+                           preset=cfg.preset, env=cfg.env, data=args.data, out_dir=out, jobs=args.jobs,
                            backend=args.backend, scheduler=args.scheduler, force=args.force,
-                           progress=not args.quiet, figures_dir=args.figures, tune=not args.no_tune)
+                           progress=not args.quiet, method_params=cfg.params, variants=cfg.variants,
+                           figures_dir=args.figures, tune=cfg.tune)
     if args.profile:
         prof.disable()
         stats_path = Path(out) / "profile.txt"
@@ -59,29 +79,55 @@ def _cmd_run(args):
     return 0
 
 
-def _cmd_figures(args):
-    records, _ = load_records(job_files(args.results))
+def _finished_records(results):
+    if not Path(results).is_dir():
+        raise UsageError(f"{results}: no such results directory")
+    records, _ = load_records(job_files(results))
     if not records:
-        print(f"pourbench: error: no finished job files in {Path(args.results) / 'jobs'}", file=sys.stderr)
-        return 2
-    paths = make_figures(records, args.out)
+        raise UsageError(f"no finished job files in {Path(results) / 'jobs'}")
+    return records
+
+
+def _cmd_figures(args):
+    paths = make_figures(_finished_records(args.results), args.out)
     print(f"wrote {len(paths)} figures to {args.out}/")
     return 0
 
 
+def _cmd_compare(args):
+    for d in (args.run, args.reference):
+        _finished_records(d)
+    c = compare_results(args.run, args.reference)
+    print(c.to_markdown())
+    if c.missing:
+        print(f"missing from {args.run}: " + ", ".join("/".join(map(str, j)) for j in c.missing[:10])
+              + (" ..." if len(c.missing) > 10 else ""))
+    print(c.summary_line())
+    return 0 if c.reproduces else 1
+
+
 def add_eval_commands(sub) -> None:
-    r = sub.add_parser("run", help="run the benchmark (resumes; see README)")
-    r.add_argument("--methods", help="comma-separated (default: every built-in)")
-    r.add_argument("--splits", help="comma-separated (default: all seven)")
-    r.add_argument("--folds", choices=("default", "all"), default="default")
-    r.add_argument("--seeds", type=int, default=1)
-    r.add_argument("--preset", default="default", help="LSTM training preset: default, paper, smoke")
-    r.add_argument("--env", choices=("physics", "frc"), default="physics")
+    r = sub.add_parser("run", help="run the benchmark (resumes; see README)",
+                       description="Run (or resume) the benchmark: every method x split x fold x seed.")
+    r.add_argument("--methods", help="comma-separated method names or run-file variants (default: every built-in)")
+    r.add_argument("--splits", help=f"comma-separated, from {', '.join(SPLITS)} (default: all seven)")
+    r.add_argument("--folds", choices=FOLD_MODES, default=None,
+                   help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice")
+    r.add_argument("--seeds", type=int, default=None, help="seeds per (method, split, fold) (default: 1)")
+    r.add_argument("--preset", default=None, help="LSTM training preset: default, paper, smoke (default: default)")
+    r.add_argument("--env", choices=ENVS, default=None,
+                   help="force in the rollouts: physics (ground truth, default) or frc (the learned network)")
+    r.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
+                   help="a method parameter, e.g. dmp.n_basis=30 or lstm.epochs={vel=500} (TOML values; repeatable)")
+    r.add_argument("--config", metavar="RUN.toml",
+                   help="a run file: methods and named variants with parameters, splits, folds, seeds, preset, "
+                        "env, tune (options given here override it); saved as OUT/run.toml")
     r.add_argument("--data", help="dataset PATH (default: the synthetic lab, seed 0)")
     r.add_argument("--out", help="output directory (default: results/<name>)")
     r.add_argument("--name", default="default", help="run name when --out is not given")
-    r.add_argument("--jobs", type=int, default=2, help="parallel jobs (processes or Dask workers)")
-    r.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    r.add_argument("--jobs", type=int, default=2, help="parallel jobs (processes or Dask workers; default 2)")
+    r.add_argument("--backend", choices=("loky", "dask"), default="loky",
+                   help="loky: processes on this machine (default); dask: a Dask cluster (see --scheduler)")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
     r.add_argument("--no-tune", action="store_true",
@@ -97,3 +143,7 @@ def add_eval_commands(sub) -> None:
     f.add_argument("results", help="a results directory (the --out of a run)")
     f.add_argument("--out", default="paper_figs", help="where the figures go (default: paper_figs)")
     f.set_defaults(func=_cmd_figures)
+    c = sub.add_parser("compare", help="does a run reproduce another? per metric, the largest difference")
+    c.add_argument("run", help="the results directory to check")
+    c.add_argument("reference", help="the results directory to compare with (e.g. results/default)")
+    c.set_defaults(func=_cmd_compare)

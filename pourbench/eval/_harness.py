@@ -21,6 +21,7 @@ from os import PathLike as _OsPathLike
 from pathlib import Path
 
 import numpy as np
+from filelock import FileLock
 
 from .. import __version__
 from .._utils import atomic_path, retain_freed_memory
@@ -56,6 +57,11 @@ class JobSpec:
     out_dir: str
     threads: int = 1
     tune: bool = False
+    label: str = ""  # the name results are reported under (a variant's); the method's name if empty
+
+    @property
+    def name(self) -> str:
+        return self.label or self.method
 
     def key(self) -> str:
         ident = {"config": self.config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
@@ -67,7 +73,7 @@ class JobSpec:
     @property
     def path(self) -> Path:
         fold = "-".join(self.fold)
-        return Path(self.out_dir) / "jobs" / f"{self.method}__{self.split}__{fold}__s{self.seed}__{self.key()}.json"
+        return Path(self.out_dir) / "jobs" / f"{self.name}__{self.split}__{fold}__s{self.seed}__{self.key()}.json"
 
 
 def _cache_path(out_dir, kind, split_name, fold, dataset_hash, suffix):
@@ -140,9 +146,28 @@ def _summarise(scores, paired, out, lengths, demo_lengths):
 
 
 def run_job(spec: JobSpec) -> dict:
-    """Fit, roll out and score one job; write its record atomically; return a short status."""
+    """Fit, roll out and score one job; write its record atomically; return a short status.
+
+    Holds a lock on the job (``OUT/locks/``) while it runs: a second run on the same
+    results directory waits for it and then takes the finished record instead of
+    computing the job again.
+    """
+    lock = Path(spec.out_dir) / "locks" / (spec.path.stem + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(lock):
+        if spec.path.exists():
+            try:
+                done = read_job(spec.path)
+            except ValueError:
+                done = None
+            if done is not None and done.ok:
+                return {"path": str(spec.path), "status": "ok", "error": None}
+        return _run_job(spec)
+
+
+def _run_job(spec: JobSpec) -> dict:
     t_start = time.perf_counter()
-    record = JobRecord(key=spec.key(), status="ok", method=spec.method, split=spec.split, fold=list(spec.fold),
+    record = JobRecord(key=spec.key(), status="ok", method=spec.name, split=spec.split, fold=list(spec.fold),
                        seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,
                        dataset_hash=spec.dataset_hash, version=__version__, units=dict(UNITS))
     try:
@@ -253,12 +278,18 @@ def runnable_folds(dataset: PourDataset, split_name: str, fold_mode: str) -> tup
 
 def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, methods: Sequence[str],
               splits: Sequence[str], fold_mode: str, seeds: int, preset: str, env: str, out_dir: PathLike,
-              threads: int, method_params: dict | None = None, tune: bool = False) -> list[JobSpec]:
-    """One :class:`JobSpec` per (method, split, fold, seed), in that order."""
+              threads: int, method_params: dict | None = None, tune: bool = False,
+              variants: dict | None = None) -> list[JobSpec]:
+    """One :class:`JobSpec` per (method, split, fold, seed), in that order.
+
+    ``methods`` are labels: a method's name, or a variant's (``variants`` maps it to the
+    method); ``method_params`` are keyed by label.
+    """
     specs = []
     fold_lists = {sp: runnable_folds(dataset, sp, fold_mode)[0] for sp in splits}
-    for name in methods:
-        params = dict((method_params or {}).get(name, {}))
+    for label in methods:
+        name = (variants or {}).get(label, label)
+        params = dict((method_params or {}).get(label, {}))
         if name == "lstm":
             params.setdefault("preset", preset)
             params.setdefault("train_frc", False)
@@ -268,7 +299,8 @@ def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, m
             for fold in fold_lists[sp]:
                 for seed in range(seeds):
                     specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
-                                         str(dataset_path), dataset_hash, str(out_dir), threads, tune))
+                                         str(dataset_path), dataset_hash, str(out_dir), threads, tune,
+                                         label if label != name else ""))
     return specs
 
 
@@ -276,7 +308,8 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
                   seeds: int = 1, preset: str = "default", env: str = "physics", data: PathLike | None = None,
                   out_dir: PathLike | None = None, jobs: int = 1, backend: str = "loky", scheduler: str | None = None,
                   force: bool = False, progress: bool = True, method_params: dict | None = None, data_seed: int = 0,
-                  figures_dir: PathLike | None = None, tune: bool = True) -> RunReport:
+                  figures_dir: PathLike | None = None, tune: bool = True,
+                  variants: dict | None = None) -> RunReport:
     """Run (or resume) a benchmark; see ``pourbench run --help``.
 
     Writes the job records into ``out_dir/jobs/``, ``summary.csv`` and ``report.md``
@@ -313,14 +346,16 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
     _DATASETS[str(ds_path)] = ds
     threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
     specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
-                      threads, method_params, tune)
+                      threads, method_params, tune, variants)
     report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
         leftover.unlink(missing_ok=True)
     pending = []
     for spec in specs:
-        if spec.path.exists() and not force:
+        if force and spec.path.exists():
+            spec.path.unlink()  # recomputed, not taken from the lock's finished record
+        if spec.path.exists():
             try:
                 rec = read_job(spec.path)
             except ValueError as exc:

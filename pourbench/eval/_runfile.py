@@ -1,0 +1,203 @@
+"""What a run is asked to do: methods (and named variants), their parameters, the protocol.
+
+From the command line (``--methods``, ``--set METHOD.PARAM=VALUE``, ...) and/or a TOML run
+file (``--config run.toml``); every name and value is checked here, before any data is
+built or any job starts, and a bad one is a :class:`UsageError` that says what was wrong
+and what is accepted.  The run file used is written into the results directory
+(``run.toml``), so a results directory says how it was made.
+
+Run file::
+
+    splits = ["cup", "material"]      # default: all seven
+    folds = "default"                 # or "all"
+    seeds = 3
+    preset = "default"                # the LSTM's training preset
+    env = "physics"                   # or "frc"
+    tune = true                       # the inner validation of each job's parameters
+
+    [methods.dmp-20]                  # a variant: its own name, a method and parameters
+    method = "dmp"
+    n_basis = 20
+
+    [methods.dmp-40]
+    method = "dmp"
+    n_basis = 40
+
+    [methods.lstm]                    # a method under its own name (no parameters: its defaults)
+
+Command-line options given explicitly override the file's values.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._utils import atomic_write_text
+from ..data import SPLITS
+from ..methods import available_methods, get_method_class
+from ._harness import DEFAULT_METHODS
+
+FOLD_MODES = ("default", "all")
+ENVS = ("physics", "frc")
+RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune")
+
+
+class UsageError(ValueError):
+    """A usage or input error: the CLI prints it as one line and exits with code 2."""
+
+
+@dataclass
+class RunConfig:
+    """The checked request of one run.
+
+    methods : list of labels, in order; variants : label -> registry name;
+    params : label -> parameters (the user's; never searched by the tuning).
+    """
+
+    methods: list
+    variants: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+    splits: list = field(default_factory=lambda: list(SPLITS))
+    folds: str = "default"
+    seeds: int = 1
+    preset: str = "default"
+    env: str = "physics"
+    tune: bool = True
+
+    def base(self, label: str) -> str:
+        return self.variants.get(label, label)
+
+    def to_toml(self) -> str:
+        lines = ["# the run that produced this results directory (pourbench run --config run.toml)"]
+        for key in ("splits", "folds", "seeds", "preset", "env", "tune"):
+            lines.append(f"{key} = {_toml_value(getattr(self, key))}")
+        for label in self.methods:
+            lines += ["", f"[methods.{_toml_key(label)}]"]
+            if self.base(label) != label:
+                lines.append(f'method = {_toml_value(self.base(label))}')
+            for k, v in self.params.get(label, {}).items():
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+        return "\n".join(lines) + "\n"
+
+    def write(self, out_dir) -> Path:
+        path = Path(out_dir) / "run.toml"
+        atomic_write_text(path, self.to_toml())
+        return path
+
+
+def _toml_key(k: str) -> str:
+    return k if all(c.isalnum() or c in "-_" for c in k) else f'"{k}"'
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(str(k))} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    if v is None:
+        raise UsageError("a parameter cannot be set to None in a run file; leave it out for its default")
+    raise UsageError(f"cannot write {v!r} ({type(v).__name__}) into a run file")
+
+
+def parse_value(text: str):
+    """A ``--set`` value: TOML syntax (``30``, ``0.5``, ``true``, ``"lsq"``, ``{vel = 500}``,
+    ``[1, 2]``), else the text itself as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def read_run_file(path) -> dict:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"run file {path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"run file {path}: cannot be read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"run file {path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - set(RUN_KEYS))
+    if unknown:
+        raise UsageError(f"run file {path}: unknown key(s) {', '.join(unknown)}; accepted: {', '.join(RUN_KEYS)}")
+    return data
+
+
+def _check_choice(what, value, accepted):
+    if value not in accepted:
+        raise UsageError(f"unknown {what} {value!r}; accepted: {', '.join(map(str, accepted))}")
+
+
+def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, seeds=None, preset=None,
+                 env=None, tune=None) -> RunConfig:
+    """Combine a run file and command-line values (the latter win) and check everything.
+
+    ``methods``: labels (a label is a method's name or a variant defined in the run file);
+    ``sets``: ``"LABEL.PARAM=VALUE"`` strings.
+    """
+    data = read_run_file(run_file) if run_file else {}
+    source = f"run file {run_file}: " if run_file else ""
+    variants, params = {}, {}
+    file_methods = data.get("methods", {})
+    if not isinstance(file_methods, dict):
+        raise UsageError(f"{source}'methods' must be tables [methods.NAME]")
+    known = available_methods()
+    for label, spec in file_methods.items():
+        spec = dict(spec)
+        base = spec.pop("method", label)
+        _check_choice("method", base, known)
+        if base != label:
+            variants[label] = base
+        params[label] = spec
+    labels = list(methods) if methods else (list(file_methods) or list(DEFAULT_METHODS))
+    for label in labels:
+        if label not in variants:
+            _check_choice("method", label, sorted(set(known) | set(variants)))
+    for item in sets:
+        target, eq, value = item.partition("=")
+        label, dot, name = target.partition(".")
+        if not eq or not dot or not name:
+            raise UsageError(f"--set {item!r}: expected METHOD.PARAM=VALUE, e.g. dmp.n_basis=30")
+        if label not in labels:
+            raise UsageError(f"--set {item!r}: {label!r} is not among the methods of this run ({', '.join(labels)})")
+        params.setdefault(label, {})[name] = parse_value(value)
+    for label in labels:
+        base = variants.get(label, label)
+        cls = get_method_class(base)
+        accepted = cls._param_names()
+        for name in params.get(label, {}):
+            if name not in accepted:
+                raise UsageError(f"unknown parameter {name!r} of method {label!r} ({base}); "
+                                 f"accepted: {', '.join(accepted) or '(none)'}")
+        try:
+            cls(**params.get(label, {}))
+        except (TypeError, ValueError) as exc:
+            raise UsageError(f"method {label!r}: {exc}") from None
+    cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
+                    params={k: v for k, v in params.items() if k in labels and v})
+    given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune}
+    for key, value in given.items():
+        value = value if value is not None else data.get(key)
+        if value is not None:
+            setattr(cfg, key, list(value) if key == "splits" else value)
+    for sp in cfg.splits:
+        _check_choice("split", sp, SPLITS)
+    _check_choice("fold mode", cfg.folds, FOLD_MODES)
+    _check_choice("environment", cfg.env, ENVS)
+    if not isinstance(cfg.seeds, int) or isinstance(cfg.seeds, bool) or cfg.seeds < 1:
+        raise UsageError(f"seeds must be a whole number >= 1, got {cfg.seeds!r}")
+    if not isinstance(cfg.tune, bool):
+        raise UsageError(f"tune must be true or false, got {cfg.tune!r}")
+    from ..methods import PRESETS  # torch is imported here, still before any data is built
+
+    _check_choice("preset", cfg.preset, sorted(PRESETS))
+    return cfg

@@ -1,0 +1,121 @@
+"""The command line as a user meets it: one-line errors (exit 2) before any work, method
+parameters and variants, a run file saved with the results, compare, per-job locks."""
+
+import json
+import shutil
+import threading
+
+import pytest
+
+from pourbench import __version__
+from pourbench.cli import main
+from pourbench.data import save
+from pourbench.eval import build_config, read_job, run_benchmark
+
+
+@pytest.fixture(scope="module")
+def data(bench_dataset, tmp_path_factory):
+    return save(bench_dataset, tmp_path_factory.mktemp("cli") / "d.npz")
+
+
+def _exit_code(argv) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        return exc.code
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "--methods", "lstmx"], "unknown method 'lstmx'; accepted: "),
+    (["run", "--splits", "cupx"], "unknown split 'cupx'; accepted: cup, container"),
+    (["run", "--preset", "fast"], "unknown preset 'fast'; accepted: default, paper, smoke"),
+    (["run", "--methods", "dmp", "--set", "dmp.n_basiss=30"], "unknown parameter 'n_basiss' of method 'dmp'"),
+    (["run", "--methods", "dmp", "--set", "n_basis=30"], "expected METHOD.PARAM=VALUE"),
+    (["run", "--methods", "dmp", "--set", "fpca.n_components=3"], "'fpca' is not among the methods"),
+    (["run", "--seeds", "0"], "seeds must be a whole number >= 1"),
+    (["run", "--jobs", "0"], "--jobs must be >= 1"),
+    (["run", "--folds", "some"], "invalid choice: 'some'"),
+    (["figures", "no/such/dir"], "no such results directory"),
+    (["compare", "no/such/a", "no/such/b"], "no such results directory"),
+])
+def test_usage_errors_are_one_line_and_exit_2_before_any_work(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pourbench: error: ") and message in err and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    # found before any work: a run that had started would have written results/default/dataset.npz
+    assert not (tmp_path / "results").exists()
+
+
+def test_a_file_that_is_not_a_dataset_is_a_usage_error(tmp_path, capsys):
+    bad = tmp_path / "notes.npz"
+    bad.write_text("not a zip file")
+    assert main(["run", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable dataset" in err and str(bad) in err and err.count("\n") == 1
+    assert main(["data", "describe", str(bad)]) == 2
+    assert main(["run", "--data", str(tmp_path / "missing.npz")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"pourbench {__version__}"
+
+
+def test_set_values_are_toml_and_reach_the_method():
+    cfg = build_config(methods=["dmp", "lstm"], sets=["dmp.n_basis=30", "dmp.weights_fit=lsq",
+                                                      "lstm.epochs={vel = 500}"])
+    assert cfg.params == {"dmp": {"n_basis": 30, "weights_fit": "lsq"}, "lstm": {"epochs": {"vel": 500}}}
+
+
+def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys):
+    run_file = tmp_path / "run.toml"
+    run_file.write_text('splits = ["cup"]\ntune = false\n\n[methods.fpca-3]\nmethod = "fpca"\nn_components = 3\n\n'
+                        '[methods.fpca-8]\nmethod = "fpca"\nn_components = 8\n')
+    out = tmp_path / "r"
+    assert main(["run", "--config", str(run_file), "--data", str(data), "--out", str(out), "--quiet"]) == 0
+    recs = {r.method: r for r in map(read_job, (out / "jobs").glob("*.json"))}
+    assert set(recs) == {"fpca-3", "fpca-8"}
+    assert recs["fpca-3"].params == {"n_components": 3} and recs["fpca-8"].config["method"] == "fpca"
+    assert recs["fpca-3"].metrics["w1_ratio"] != recs["fpca-8"].metrics["w1_ratio"]
+    # the saved run file says how the directory was made, and reads back to the same request
+    again = build_config(run_file=out / "run.toml")
+    assert again == build_config(run_file=run_file)
+    # compare: identical copies reproduce; a value moved beyond its tolerance does not
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    capsys.readouterr()
+    assert main(["compare", str(copy), str(out)]) == 0
+    assert capsys.readouterr().out.strip().endswith("all within tolerance)")
+    p = next(copy.glob("jobs/fpca-3__*.json"))
+    rec = json.loads(p.read_text())
+    rec["metrics"]["w1_ratio"] += 0.2
+    p.write_text(json.dumps(rec))
+    assert main(["compare", str(copy), str(out)]) == 1
+    assert "does not reproduce: w1_ratio differs by 0.2" in capsys.readouterr().out
+
+
+def test_unknown_run_file_keys_are_refused(tmp_path, capsys):
+    f = tmp_path / "r.toml"
+    f.write_text("split = ['cup']\n")
+    assert main(["run", "--config", str(f)]) == 2
+    assert "unknown key(s) split; accepted: methods, splits" in capsys.readouterr().err
+
+
+def test_two_runs_on_one_directory_compute_each_job_once(data, tmp_path, monkeypatch):
+    from tests.fakes import Spy, register
+
+    register(monkeypatch, "spy")
+    monkeypatch.setattr(Spy, "fits", 0)
+    kw = dict(methods=["spy"], splits=["cup", "material"], data=data, out_dir=tmp_path / "r", progress=False,
+              tune=False)
+    reports = []
+    threads = [threading.Thread(target=lambda: reports.append(run_benchmark(**kw))) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(r.ok for r in reports) and Spy.fits == 2  # two jobs, each fitted once
