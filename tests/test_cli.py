@@ -53,7 +53,7 @@ def test_a_file_that_is_not_a_dataset_is_a_usage_error(tmp_path, capsys):
     bad.write_text("not a zip file")
     assert main(["run", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
-    assert "not a readable dataset" in err and str(bad) in err and err.count("\n") == 1
+    assert "not an .npz archive" in err and str(bad) in err and err.count("\n") == 1
     assert main(["data", "describe", str(bad)]) == 2
     assert main(["run", "--data", str(tmp_path / "missing.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
@@ -119,3 +119,35 @@ def test_two_runs_on_one_directory_compute_each_job_once(data, tmp_path, monkeyp
     for t in threads:
         t.join()
     assert all(r.ok for r in reports) and Spy.fits == 2  # two jobs, each fitted once
+
+
+def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_dataset, tmp_path, monkeypatch):
+    from pourbench.data import lab_fingerprint
+
+    assert lab_fingerprint(0) == lab_fingerprint(0) != lab_fingerprint(1)
+    assert lab_fingerprint(0, n_trials=100) != lab_fingerprint(0)
+    built = []
+
+    def small_lab(seed=0, **kw):  # stands in for the 1,138-trial lab (25 s)
+        built.append(seed)
+        return bench_dataset
+
+    monkeypatch.setattr("pourbench.eval._harness.synthetic_dataset", small_lab)
+    kw = dict(methods=["knn"], splits=["cup"], out_dir=tmp_path / "r", progress=False, tune=False,
+              figures_dir=tmp_path / "figs")
+    run_benchmark(**kw)
+    png = tmp_path / "figs" / "heatmap_w1_ratio.png"
+    stamp = png.stat().st_mtime_ns
+    again = run_benchmark(**kw)
+    assert built == [0] and len(again.skipped) == 1 and png.stat().st_mtime_ns == stamp
+    # a new job changes what the figures show: they are drawn again
+    run_benchmark(**{**kw, "methods": ["knn", "mean"]})
+    assert png.stat().st_mtime_ns != stamp and built == [0]
+
+
+def test_a_npy_that_is_not_an_array_is_a_usage_error(tmp_path, capsys):
+    bad = tmp_path / "notes.npy"
+    bad.write_text("just text")
+    assert main(["run", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pourbench: error: ") and str(bad) in err and err.count("\n") == 1

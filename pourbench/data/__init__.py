@@ -11,8 +11,8 @@ from ._io import load, save, write_csv_dir
 from ._schema import (CONTEXT_FIELDS, DT, FEATURES, IDENTITY_FIELDS, RECORDED_META, PourDataError, PourDataset,
                       fill_identities)
 from ._splits import DEFAULT_FOLDS, SPLITS, default_fold, folds, split
-from ._synthetic import (CONTAINERS, CUPS, GROUND_TRUTH_COLUMNS, LAB_VERSION, LAB_VERSIONS, simulate_lab,
-                         synthetic_dataset)
+from ._synthetic import (CONTAINERS, CUPS, GROUND_TRUTH_COLUMNS, LAB_VERSION, LAB_VERSIONS, lab_fingerprint,
+                         simulate_lab, synthetic_dataset)
 
 __all__ = [
     # the data model
@@ -25,6 +25,6 @@ __all__ = [
     # splits
     "SPLITS", "DEFAULT_FOLDS", "default_fold", "folds", "split",
     # the synthetic lab
-    "synthetic_dataset", "simulate_lab", "LAB_VERSION", "LAB_VERSIONS", "GROUND_TRUTH_COLUMNS", "CUPS",
-    "CONTAINERS",
+    "synthetic_dataset", "simulate_lab", "lab_fingerprint", "LAB_VERSION", "LAB_VERSIONS", "GROUND_TRUTH_COLUMNS",
+    "CUPS", "CONTAINERS",
 ]

@@ -19,6 +19,7 @@ Data without identities gets them from the static features: each distinct
 
 from __future__ import annotations
 
+import zipfile
 from os import PathLike
 from pathlib import Path
 
@@ -54,6 +55,8 @@ def save(ds: PourDataset, path: str | PathLike) -> Path:
 
 
 def _load_npz(path: Path) -> PourDataset:
+    if not zipfile.is_zipfile(path):
+        raise PourDataError("not an .npz archive (not a zip file)", file=path)
     with np.load(path, allow_pickle=False) as z:
         for key in ("theta", "force", "lengths", "context", "meta_columns"):
             if key not in z.files:

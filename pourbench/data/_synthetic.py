@@ -15,7 +15,9 @@ would be (:mod:`pourbench.data._ingest`).  The model and the sources of its rang
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -371,6 +373,18 @@ def simulate_lab(n_trials: int = 1138, seed: int = 0, keep_raw: bool = False,
     ds = ingest(raws, meta=meta[cols].copy(), source=f"synthetic(lab={lab}, seed={seed}, n={n_trials})")
     ds.lab = lab
     return ds, (raws if keep_raw else None)
+
+
+def lab_fingerprint(seed: int = 0, n_trials: int = 1138, lab: str = LAB_VERSION) -> str:
+    """A digest of everything :func:`synthetic_dataset` depends on: its arguments and the
+    source of the lab (``pourbench/data``, ``pourbench/sim``).  Equal fingerprints mean an
+    equal dataset, so a saved copy can stand in for regenerating it (~25 s)."""
+    h = hashlib.sha256(f"{seed}|{n_trials}|{lab}".encode())
+    for package in (Path(__file__).parent, Path(__file__).parents[1] / "sim"):
+        for src in sorted(package.rglob("*.py")):
+            h.update(src.relative_to(package.parent).as_posix().encode())
+            h.update(src.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def synthetic_dataset(seed: int = 0, n_trials: int = 1138, lab: str = LAB_VERSION) -> PourDataset:

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .._utils import atomic_path
+from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord
 
@@ -70,8 +71,29 @@ def _first_seed(records):
     return out
 
 
+DIGEST_FILE = ".records_digest"
+
+
+def records_digest(records: list[JobRecord]) -> str:
+    """What the figures depend on: the records (a key fixes a record's content) and this
+    module's code."""
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    for key in sorted(r.key for r in records):
+        h.update(key.encode())
+    return h.hexdigest()[:16]
+
+
+def figures_up_to_date(records: list[JobRecord], out_dir: str | PathLike) -> bool:
+    """Whether ``out_dir`` already holds the figures of exactly these records."""
+    p = Path(out_dir) / DIGEST_FILE
+    return p.exists() and p.read_text().strip() == records_digest(records)
+
+
 def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path]:
-    """Write every figure of the finished ``records`` into ``out_dir``; returns the paths."""
+    """Write every figure of the finished ``records`` into ``out_dir``; returns the paths.
+
+    ``out_dir/.records_digest`` records what they were drawn from (see
+    :func:`figures_up_to_date`)."""
     if not records:
         raise ValueError("no finished job records to draw")
     plt, sns = _plt()
@@ -163,4 +185,5 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     _save(fig, p)
     plt.close(fig)
     written.append(p)
+    atomic_write_text(out_dir / DIGEST_FILE, records_digest(records) + "\n")
     return written

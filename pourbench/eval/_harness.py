@@ -21,15 +21,16 @@ from os import PathLike as _OsPathLike
 from pathlib import Path
 
 import numpy as np
-from filelock import FileLock
+from filelock import FileLock, Timeout
 
 from .. import __version__
-from .._utils import atomic_path, retain_freed_memory
-from ..data import SPLITS, PourDataError, PourDataset, default_fold, folds, load, save, split, synthetic_dataset
+from .._utils import atomic_path, atomic_write_text, retain_freed_memory
+from ..data import (SPLITS, PourDataError, PourDataset, default_fold, folds, lab_fingerprint, load, save, split,
+                    synthetic_dataset)
 from ..methods import get_method, rollout
 from ..sim import PhysicsEnv, PourParams
 from ._dtw import dtw_matrix
-from ._figures import make_figures
+from ._figures import figures_up_to_date, make_figures
 from ._outcome import out_of_range, outcome
 from ._records import UNITS, JobRecord, read_job, write_job
 from ._report import write_outputs
@@ -145,16 +146,22 @@ def _summarise(scores, paired, out, lengths, demo_lengths):
             "length_ratio": float(np.median(lengths / demo_lengths))}
 
 
-def run_job(spec: JobSpec) -> dict:
+def run_job(spec: JobSpec, wait: bool = True) -> dict:
     """Fit, roll out and score one job; write its record atomically; return a short status.
 
-    Holds a lock on the job (``OUT/locks/``) while it runs: a second run on the same
-    results directory waits for it and then takes the finished record instead of
-    computing the job again.
+    Holds a lock on the job (``OUT/locks/``, an OS file lock: the kernel releases it when
+    its process dies, so a killed run leaves no stale lock) while it runs.  A job locked by
+    another run on the same results directory is, with ``wait=False``, left to it (status
+    ``"busy"``); with ``wait=True`` this run waits and then takes the finished record
+    instead of computing the job again.
     """
-    lock = Path(spec.out_dir) / "locks" / (spec.path.stem + ".lock")
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    with FileLock(lock):
+    lock = FileLock(Path(spec.out_dir) / "locks" / (spec.path.stem + ".lock"), timeout=-1 if wait else 0)
+    Path(lock.lock_file).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        lock.acquire()
+    except Timeout:
+        return {"path": str(spec.path), "status": "busy", "error": None}
+    try:
         if spec.path.exists():
             try:
                 done = read_job(spec.path)
@@ -163,6 +170,8 @@ def run_job(spec: JobSpec) -> dict:
             if done is not None and done.ok:
                 return {"path": str(spec.path), "status": "ok", "error": None}
         return _run_job(spec)
+    finally:
+        lock.release()
 
 
 def _run_job(spec: JobSpec) -> dict:
@@ -327,16 +336,27 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
         if sp not in SPLITS:
             raise ValueError(f"unknown split {sp!r}; choose from {', '.join(SPLITS)}")
     if data is None:
-        # the synthetic lab is deterministic: regenerate it and keep the file only if new
-        ds = synthetic_dataset(seed=data_seed)
+        # the synthetic lab is deterministic: a saved copy made by the same lab code and
+        # arguments stands in for regenerating it
         ds_path = (out / "dataset.npz").resolve()
-        try:
-            same = ds_path.exists() and load(ds_path).content_hash() == ds.content_hash()
-        except PourDataError:
-            same = False
-        if not same:
-            save(ds, ds_path)
-        ds = load(ds_path)
+        key_path = out / "dataset.key"
+        key = lab_fingerprint(seed=data_seed)
+        ds = None
+        if ds_path.exists() and key_path.exists() and key_path.read_text().strip() == key:
+            try:
+                ds = load(ds_path)
+            except PourDataError:
+                ds = None
+        if ds is None:
+            fresh = synthetic_dataset(seed=data_seed)
+            try:
+                same = ds_path.exists() and load(ds_path).content_hash() == fresh.content_hash()
+            except PourDataError:
+                same = False
+            if not same:
+                save(fresh, ds_path)
+            atomic_write_text(key_path, key + "\n")
+            ds = load(ds_path)
     else:
         ds_path = Path(data).resolve()
         ds = load(ds_path)
@@ -375,15 +395,22 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
     phases["test_dtw_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
-    for res in _execute(longest_first(pending, ds), jobs, backend, scheduler):
-        (report.failed if res["status"] != "ok" else report.done).append(res)
-        bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
-        bar.update()
+    # first pass: jobs another run on this directory holds are left to it; then wait for those
+    by_path = {str(s.path): s for s in pending}
+    busy = []
+    for wait, batch in ((False, longest_first(pending, ds)), (True, busy)):
+        for res in _execute(batch, jobs, backend, scheduler, wait):
+            if res["status"] == "busy":
+                busy.append(by_path[res["path"]])
+                continue
+            (report.failed if res["status"] != "ok" else report.done).append(res)
+            bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
+            bar.update()
     bar.close()
     phases["jobs_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     records = write_outputs(out, [s.path for s in specs])
-    if figures_dir is not None and records:
+    if figures_dir is not None and records and not figures_up_to_date(records, figures_dir):
         make_figures(records, figures_dir)
     phases["report_figures_s"] = time.perf_counter() - t1
     report.wall_s = time.perf_counter() - t0
@@ -429,25 +456,25 @@ def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
     return sorted(specs, key=key)
 
 
-def _execute(specs, jobs, backend, scheduler):
+def _execute(specs, jobs, backend, scheduler, wait=True):
     if not specs:
         return
     if backend == "dask":
-        yield from _execute_dask(specs, jobs, scheduler)
+        yield from _execute_dask(specs, jobs, scheduler, wait)
         return
     if backend != "loky":
         raise ValueError(f"unknown backend {backend!r} (loky or dask)")
     if jobs == 1:
         for s in specs:
-            yield run_job(s)
+            yield run_job(s, wait)
         return
     from joblib import Parallel, delayed
 
     yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-        delayed(run_job)(s) for s in specs)
+        delayed(run_job)(s, wait) for s in specs)
 
 
-def _execute_dask(specs, jobs, scheduler):
+def _execute_dask(specs, jobs, scheduler, wait=True):
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -457,7 +484,7 @@ def _execute_dask(specs, jobs, scheduler):
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = client.map(run_job, specs, pure=False)
+        futures = client.map(run_job, specs, wait=wait, pure=False)
         for fut in as_completed(futures):
             yield fut.result()
     finally:

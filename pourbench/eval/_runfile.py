@@ -36,7 +36,7 @@ from pathlib import Path
 
 from .._utils import atomic_write_text
 from ..data import SPLITS
-from ..methods import available_methods, get_method_class
+from ..methods import PRESETS, available_methods, get_method_class
 from ._harness import DEFAULT_METHODS
 
 FOLD_MODES = ("default", "all")
@@ -171,6 +171,8 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
             raise UsageError(f"--set {item!r}: {label!r} is not among the methods of this run ({', '.join(labels)})")
         params.setdefault(label, {})[name] = parse_value(value)
     for label in labels:
+        if not params.get(label):
+            continue  # nothing to check: the class (and torch, for the LSTM) is imported later
         base = variants.get(label, label)
         cls = get_method_class(base)
         accepted = cls._param_names()
@@ -179,7 +181,7 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
                 raise UsageError(f"unknown parameter {name!r} of method {label!r} ({base}); "
                                  f"accepted: {', '.join(accepted) or '(none)'}")
         try:
-            cls(**params.get(label, {}))
+            cls(**params[label])
         except (TypeError, ValueError) as exc:
             raise UsageError(f"method {label!r}: {exc}") from None
     cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
@@ -197,7 +199,5 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
         raise UsageError(f"seeds must be a whole number >= 1, got {cfg.seeds!r}")
     if not isinstance(cfg.tune, bool):
         raise UsageError(f"tune must be true or false, got {cfg.tune!r}")
-    from ..methods import PRESETS  # torch is imported here, still before any data is built
-
     _check_choice("preset", cfg.preset, sorted(PRESETS))
     return cfg

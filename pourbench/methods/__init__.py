@@ -3,7 +3,7 @@
 Modules, in the order they depend on each other: ``_base`` (the interface) <-
 ``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca``, ``_promp`` (no
 pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
-<- ``_baselines``; ``_networks`` (the paper's LSTMs and their training) <-
+<- ``_baselines``; ``_presets`` <- ``_networks`` (the paper's LSTMs and their training) <-
 ``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_force_servo``;
 ``_registry`` (names -> classes, imported lazily).
 
@@ -34,7 +34,7 @@ _LAZY = {
     "ProMP": "._promp",
     # the paper's networks and the learned environment
     "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
-    "train_network": "._networks", "PRESETS": "._networks", "stop_labels": "._lstm",
+    "train_network": "._networks", "PRESETS": "._presets", "stop_labels": "._lstm",
     "ForceModel": "._learned_force", "LearnedForceEnv": "._learned_force",
 }
 

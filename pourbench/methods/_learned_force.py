@@ -13,7 +13,8 @@ import torch
 
 from ..sim import Environment
 from ._base import NotFittedError
-from ._networks import SeqNet, SequenceScaling, fit_network, network_seeds, preset_epochs
+from ._networks import SeqNet, SequenceScaling, fit_network
+from ._presets import network_seeds, preset_epochs
 
 
 class ForceModel:

@@ -25,8 +25,8 @@ import torch
 
 from ._base import Contexts, TrajectoryGenerator
 from ._learned_force import ForceModel, LearnedForceEnv
-from ._networks import (SeqNet, SequenceScaling, TrainingLog, fit_network, network_seeds, plot_training_curves,
-                        preset_epochs)
+from ._networks import SeqNet, SequenceScaling, TrainingLog, fit_network, plot_training_curves
+from ._presets import network_seeds, preset_epochs
 
 # models saved before the networks moved to ._networks pickled these names from here
 _PICKLED_HERE = (SeqNet, TrainingLog)
