@@ -19,7 +19,7 @@ from ._harness import (DEFAULT_METHODS, MIN_TEST_TRIALS, JobSpec, RunReport, dem
 from ._outcome import SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, out_of_range, outcome
 from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records, read_job, write_job
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
-from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores
+from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
 from ._compare import TOLERANCES, Comparison, compare_results
 from ._runfile import RunConfig, UsageError, build_config, parse_value, read_run_file
 from ._tuning import SEARCH_SPACES, TUNING_BUDGET, candidates, choose, inner_fold, tune, validation_scores
@@ -28,7 +28,7 @@ __all__ = [
     # distances
     "dtw", "dtw_matrix", "dtw_pairs",
     # scores and outcome metrics
-    "h1_distances", "common_edges", "histogram", "histogram_scores", "N_BINS",
+    "h1_distances", "common_edges", "histogram", "histogram_scores", "matrix_scores", "N_BINS",
     "outcome", "ending", "out_of_range", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
     # the harness
     "run_benchmark", "plan_jobs", "longest_first", "run_job", "runnable_folds", "demo_dtw_matrix", "JobSpec",

@@ -34,7 +34,7 @@ from ._figures import figures_up_to_date, make_figures
 from ._outcome import out_of_range, outcome
 from ._records import UNITS, JobRecord, read_job, write_job
 from ._report import write_outputs
-from ._scores import common_edges, h1_distances, histogram, histogram_scores
+from ._scores import histogram, matrix_scores
 from ._tuning import TUNING_BUDGET, candidates, tune
 
 DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean")
@@ -212,9 +212,7 @@ def _run_job(spec: JobSpec) -> dict:
         gen = r.theta_list()
         t0 = time.perf_counter()
         D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
-        h1 = h1_distances(D_test)
-        edges = common_edges(h1)
-        scores = histogram_scores(h1, D2.ravel(), edges)
+        scores, h1, edges = matrix_scores(D_test, D2)
         paired = np.diag(D2)
         scoring_s = time.perf_counter() - t0
         t0 = time.perf_counter()

@@ -50,3 +50,15 @@ def histogram_scores(h1: np.ndarray, h2: np.ndarray, edges: np.ndarray | None = 
         "jsd": float(jensenshannon(p, q, base=2)),
         "ks": ks,
     }
+
+
+def matrix_scores(D_test: np.ndarray, D_generated: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The histogram scores of one closed-loop evaluation, from its two DTW matrices.
+
+    D_test : (n, n) DTW between the test demonstrations; D_generated : (n, n) DTW of each
+    generated trajectory (row) against each demonstration (column).
+    Returns the scores, ``h1`` and the common bin edges.
+    """
+    h1 = h1_distances(D_test)
+    edges = common_edges(h1)
+    return histogram_scores(h1, np.asarray(D_generated).ravel(), edges), h1, edges

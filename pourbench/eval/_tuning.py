@@ -37,7 +37,7 @@ from ..methods import get_method, rollout
 from ..sim import PhysicsEnv
 from ._dtw import dtw_matrix
 from ._outcome import outcome
-from ._scores import common_edges, h1_distances, histogram_scores
+from ._scores import matrix_scores
 
 TUNING_BUDGET = 4
 MIN_INNER_TEST = 6
@@ -94,15 +94,19 @@ def inner_fold(train: PourDataset, split_name: str) -> tuple[str, ...]:
     return best
 
 
-def validation_scores(method, inner_train: PourDataset, inner_test: PourDataset, seed: int) -> dict:
-    """Fit ``method`` on ``inner_train`` (recorded view) and score it closed loop on ``inner_test``."""
+def validation_scores(method, inner_train: PourDataset, inner_test: PourDataset, seed: int,
+                      D_test: np.ndarray | None = None) -> dict:
+    """Fit ``method`` on ``inner_train`` (recorded view) and score it closed loop on ``inner_test``.
+
+    ``D_test``: the DTW matrix of ``inner_test``'s demonstrations, when the caller has it
+    (it is the same for every candidate)."""
     method.fit(inner_train.recorded(), seed=seed)
     env = PhysicsEnv(inner_test, noise=True, seed=seed)
     r = rollout(method, env, inner_test.context, inner_test.theta[:, 0], t_max=inner_test.t_max)
     demos = inner_test.theta_list()
-    h1 = h1_distances(dtw_matrix(demos, n_jobs=1))
-    h2 = dtw_matrix(r.theta_list(), demos, n_jobs=1).ravel()
-    w1 = histogram_scores(h1, h2, common_edges(h1))["w1_ratio"]
+    if D_test is None:
+        D_test = dtw_matrix(demos, n_jobs=1)
+    w1 = matrix_scores(D_test, dtw_matrix(r.theta_list(), demos, n_jobs=1))[0]["w1_ratio"]
     out = outcome(inner_test, r.theta, r.lengths, r.stopped)
     pe = float(np.median(np.abs(out["pour_error_pct"])))
     return {"w1_ratio": float(w1) if np.isfinite(w1) else np.inf, "pour_error_pct": pe if np.isfinite(pe) else np.inf}
@@ -133,11 +137,13 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
     inner_train, inner_test = split(train, split_name, fold, min_test=MIN_INNER_TEST)
     if len(inner_test) > MAX_INNER_TEST:
         inner_test = inner_test.subset(np.linspace(0, len(inner_test) - 1, MAX_INNER_TEST).round().astype(int))
+    D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
     table = []
     for cand in cands:
         row = {"params": cand}
         try:
-            row.update(validation_scores(get_method(method, **{**cand, **fixed}), inner_train, inner_test, seed))
+            row.update(validation_scores(get_method(method, **{**cand, **fixed}), inner_train, inner_test, seed,
+                                         D_test))
         except Exception as exc:  # a configuration that fails is scored last, not fatal
             row.update(w1_ratio=np.inf, pour_error_pct=np.inf, error=f"{type(exc).__name__}: {exc}")
         table.append(row)

@@ -14,7 +14,8 @@ import numpy as np
 from sklearn.preprocessing import StandardScaler
 
 from ._base import OpenLoopGenerator, TrajectoryGenerator
-from ._contextual import N_NORMALISED, ContextRegressor, ParametricOpenLoop, duration_steps, resample, time_normalise
+from ._contextual import (N_NORMALISED, ContextRegressor, ParametricOpenLoop, duration_steps, nearest_demos, resample,
+                          time_normalise)
 from ._dmp import DMP, integrate
 from ._fpca import FPCA
 from ._gmr import GMR
@@ -122,11 +123,7 @@ class GMRGenerator(ParametricOpenLoop):
 
     def _trajectories(self, P, contexts):
         steps = duration_steps(P[:, 0], contexts.t_max)
-        q = self.z_scaler_.transform(contexts.z)
-        k = min(self.n_neighbors, len(self.z_))
-        d = ((q[:, None, :] - self.z_[None]) ** 2).sum(-1)
-        # ties broken by index, so the neighbourhood (and its cached fit) is deterministic
-        nearest = np.argsort(d, axis=1, kind="stable")[:, :k]
+        nearest = nearest_demos(self.z_, self.z_scaler_.transform(contexts.z), self.n_neighbors)
         return [resample(self._local_curve(nb), n) for nb, n in zip(nearest, steps)]
 
     def __getstate__(self):
@@ -201,9 +198,8 @@ class KNNGenerator(OpenLoopGenerator):
         return self
 
     def plan(self, contexts):
-        q = self.scaler_.transform(contexts.z)
-        d = ((q[:, None, :] - self.z_[None]) ** 2).sum(-1)
-        return [self.demos_[j] for j in np.argmin(d, axis=1)]
+        nearest = nearest_demos(self.z_, self.scaler_.transform(contexts.z), 1)[:, 0]
+        return [self.demos_[j] for j in nearest]
 
 
 class MeanGenerator(OpenLoopGenerator):

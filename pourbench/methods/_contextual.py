@@ -90,3 +90,11 @@ class ParametricOpenLoop(OpenLoopGenerator):
 def duration_steps(log_steps, t_max) -> np.ndarray:
     """Steps from a regressed log-duration, within [10, t_max]."""
     return np.clip(np.round(np.exp(log_steps)).astype(int), 10, t_max)
+
+
+def nearest_demos(z_train: np.ndarray, z_query: np.ndarray, k: int) -> np.ndarray:
+    """Indices ``(n_query, k)`` of the ``k`` training contexts nearest to each query, in
+    the (already standardised) context space; ties go to the lower index, so the result
+    is deterministic."""
+    d = ((z_query[:, None, :] - z_train[None]) ** 2).sum(-1)
+    return np.argsort(d, axis=1, kind="stable")[:, :min(k, len(z_train))]
