@@ -58,7 +58,8 @@ def main():
     train, test = split(synthetic_dataset(), "cup")
     m = LSTMGenerator(epochs={"vel": 0, "stp": 0}, train_frc=False, progress=False)
     m.fit(train.subset(np.arange(20)))  # only to set the input standardisation
-    x = torch.tensor(m._inputs(train.padded("theta"), train.padded("force"), train.context), dtype=torch.float32)
+    x = torch.tensor(m.scaling_.inputs(train.padded("theta"), train.padded("force"), train.context),
+                     dtype=torch.float32)
     y = torch.tensor(np.diff(train.padded("theta"), axis=1, append=0.0) / 0.5, dtype=torch.float32)
     L = train.lengths - 1
     t_pad, loss_pad = epoch_time(x, y, L, buckets=1)

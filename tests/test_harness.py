@@ -256,3 +256,25 @@ def test_methods_never_see_the_labs_ground_truth(bench_data, tmp_path, monkeypat
     ctx = fakes.Spy.seen["contexts"]
     assert {f.name for f in fields(ctx)} == {"z", "theta_1", "f_1", "t_max", "dt"}
     assert ctx.z.shape[1] == 8
+
+
+def test_stochastic_methods_run_every_seed_deterministic_ones_once(bench_data):
+    from pourbench.data import load
+    from pourbench.eval import plan_jobs
+
+    ds = load(bench_data)
+    specs = plan_jobs(ds, bench_data, ds.content_hash(), ["mean", "gmr", "lstm"], SPLITS3[:1], "default", 3,
+                      "smoke", "physics", "/tmp/unused", 1)
+    seeds = {m: sorted(s.seed for s in specs if s.method == m) for m in ("mean", "gmr", "lstm")}
+    assert seeds == {"mean": [0], "gmr": [0, 1, 2], "lstm": [0, 1, 2]}
+    assert len({s.path for s in specs}) == len(specs)  # one record per (method, split, fold, seed)
+
+
+def test_tuning_is_chosen_once_and_shared_by_the_seeds(bench_data, tmp_path):
+    rep = _run(bench_data, tmp_path / "t", methods=["gmr"], splits=SPLITS3[:1], seeds=2, tune=True)
+    assert rep.ok, rep.failed
+    recs = sorted((read_job(p) for p in (tmp_path / "t" / "jobs").glob("*.json")), key=lambda r: r.seed)
+    assert [r.seed for r in recs] == [0, 1]
+    assert recs[0].extra["fitted_params"] == recs[1].extra["fitted_params"]
+    assert recs[1].extra["tuning"]["cached"] and recs[0].extra["tuning"]["table"] == recs[1].extra["tuning"]["table"]
+    assert recs[0].metrics != recs[1].metrics  # the seed still changes the fit

@@ -14,15 +14,16 @@ from ._card import (card_stats, combination_codes, cross_validated_r2, dtw_struc
                     plot_card, realism_stats)
 from ._dtw import dtw, dtw_matrix, dtw_pairs
 from ._figures import make_figures
-from ._harness import (DEFAULT_METHODS, MIN_TEST_TRIALS, JobSpec, RunReport, demo_dtw_matrix, longest_first, plan_jobs,
-                       run_benchmark, run_job, runnable_folds)
+from ._harness import (DEFAULT_METHODS, MIN_TEST_TRIALS, JobSpec, RunReport, demo_dtw_matrix, is_checkpointed,
+                       longest_first, plan_jobs, run_benchmark, run_job, runnable_folds, tuned_params)
 from ._outcome import SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, out_of_range, outcome
 from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records, read_job, write_job
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
 from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
 from ._compare import TOLERANCES, Comparison, compare_results
 from ._runfile import RunConfig, UsageError, build_config, parse_value, read_run_file
-from ._tuning import SEARCH_SPACES, TUNING_BUDGET, candidates, choose, inner_fold, tune, validation_scores
+from ._tuning import (SEARCH_SPACES, TUNING_BUDGET, TUNING_SEED, candidates, choose, inner_fold, inner_split,
+                      select_checkpoint, tune, validation_scores)
 
 __all__ = [
     # distances
@@ -32,12 +33,13 @@ __all__ = [
     "outcome", "ending", "out_of_range", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
     # the harness
     "run_benchmark", "plan_jobs", "longest_first", "run_job", "runnable_folds", "demo_dtw_matrix", "JobSpec",
-    "RunReport", "DEFAULT_METHODS", "MIN_TEST_TRIALS",
+    "tuned_params", "is_checkpointed", "RunReport", "DEFAULT_METHODS", "MIN_TEST_TRIALS",
     # what a run is asked to do, and whether it reproduces another
     "RunConfig", "UsageError", "build_config", "parse_value", "read_run_file", "compare_results", "Comparison",
     "TOLERANCES",
     # the shared inner validation
-    "tune", "candidates", "choose", "inner_fold", "validation_scores", "SEARCH_SPACES", "TUNING_BUDGET",
+    "tune", "candidates", "choose", "inner_fold", "inner_split", "validation_scores", "select_checkpoint",
+    "SEARCH_SPACES", "TUNING_BUDGET", "TUNING_SEED",
     # results: records, report, figures
     "JobRecord", "SCHEMA_VERSION", "UNITS", "read_job", "write_job", "load_records", "job_files",
     "summary_frame", "report_markdown", "write_outputs", "time_breakdown", "REPORT_METRICS", "make_figures",

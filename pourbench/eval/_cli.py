@@ -32,7 +32,8 @@ def _check_data(path) -> None:
 def _cmd_run(args):
     cfg = build_config(methods=_csv(args.methods) if args.methods else None, sets=args.set, run_file=args.config,
                        splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
-                       preset=args.preset, env=args.env, tune=False if args.no_tune else None)
+                       preset=args.preset, env=args.env, tune=False if args.no_tune else None,
+                       device=args.device)
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.data is not None:
@@ -50,7 +51,7 @@ def _cmd_run(args):
                            preset=cfg.preset, env=cfg.env, data=args.data, out_dir=out, jobs=args.jobs,
                            backend=args.backend, scheduler=args.scheduler, force=args.force,
                            progress=not args.quiet, method_params=cfg.params, variants=cfg.variants,
-                           figures_dir=args.figures, tune=cfg.tune)
+                           figures_dir=args.figures, tune=cfg.tune, device=cfg.device)
     if args.profile:
         prof.disable()
         stats_path = Path(out) / "profile.txt"
@@ -113,7 +114,9 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--splits", help=f"comma-separated, from {', '.join(SPLITS)} (default: all seven)")
     r.add_argument("--folds", choices=FOLD_MODES, default=None,
                    help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice")
-    r.add_argument("--seeds", type=int, default=None, help="seeds per (method, split, fold) (default: 1)")
+    r.add_argument("--seeds", type=int, default=None,
+                   help="seeds of each stochastic method per (split, fold) (default: 3; deterministic methods: 1)")
+    r.add_argument("--device", default=None, help="where the LSTMs train: cpu (default, the reference) or cuda")
     r.add_argument("--preset", default=None, help="LSTM training preset: default, paper, smoke (default: default)")
     r.add_argument("--env", choices=ENVS, default=None,
                    help="force in the rollouts: physics (ground truth, default) or frc (the learned network)")

@@ -27,7 +27,7 @@ from .. import __version__
 from .._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ..data import (SPLITS, PourDataError, PourDataset, default_fold, folds, lab_fingerprint, load, save, split,
                     synthetic_dataset)
-from ..methods import get_method, rollout
+from ..methods import get_method, get_method_class, rollout
 from ..sim import PhysicsEnv, PourParams
 from ._dtw import dtw_matrix
 from ._figures import figures_up_to_date, make_figures
@@ -35,9 +35,9 @@ from ._outcome import out_of_range, outcome
 from ._records import UNITS, JobRecord, read_job, write_job
 from ._report import write_outputs
 from ._scores import histogram, matrix_scores
-from ._tuning import TUNING_BUDGET, candidates, tune
+from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, select_checkpoint, tune
 
-DEFAULT_METHODS = ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean")
+DEFAULT_METHODS = ("lstm", "lstm-robust", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean")
 MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
 N_EXAMPLES = 6
 PathLike = str | _OsPathLike
@@ -126,6 +126,32 @@ def force_model(out_dir: PathLike, train: PourDataset, split_name: str, fold: Se
     return model
 
 
+def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
+    """The job's tuned parameters: chosen once per (method config, split, fold) with
+    :data:`~pourbench.eval._tuning.TUNING_SEED` and shared by every seed (the seeds
+    measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
+    ident = json.dumps({"config": spec.config, "tuning": candidates(spec.method, spec.params),
+                        "budget": TUNING_BUDGET, "version": __version__}, sort_keys=True)
+    digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
+    p = _cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(p) + ".lock"):
+        if p.exists():
+            try:
+                got = json.loads(p.read_text())
+                return got["params"], {**got["record"], "cached": True}
+            except (ValueError, KeyError):
+                p.unlink()
+        params, record = tune(spec.method, spec.params, train, spec.split, TUNING_SEED)
+        atomic_write_text(p, json.dumps({"params": params, "record": record}, default=float))
+    return params, record
+
+
+def is_checkpointed(method_name: str) -> bool:
+    """Whether the method keeps training checkpoints (the LSTMs), picked by :func:`select_checkpoint`."""
+    return hasattr(get_method_class(method_name), "use_checkpoint")
+
+
 def _configure_worker(n):
     """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``)."""
     import numba
@@ -186,15 +212,21 @@ def _run_job(spec: JobSpec) -> dict:
         D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
         t0 = time.perf_counter()
         params, tuning = dict(spec.params), None
-        if spec.tune:
+        checkpointed = spec.tune and is_checkpointed(spec.method)
+        if spec.tune and not checkpointed:
             # chosen on the training trials only; the lab's ground truth serves the validation
             # rollouts (as a robot would), never the fit
-            params, tuning = tune(spec.method, spec.params, train, spec.split, spec.seed)
+            params, tuning = tuned_params(spec, train)
         tune_s = time.perf_counter() - t0
         method = get_method(spec.method, **params)
         t0 = time.perf_counter()
-        # methods see what a real lab records, never the synthetic lab's ground truth
-        method.fit(train.recorded(), seed=spec.seed)
+        if checkpointed:
+            # early stopping: trained on the inner fold's training trials, the checkpoint
+            # chosen closed loop on the held-out training elements
+            tuning = select_checkpoint(method, train, spec.split, spec.seed)
+        else:
+            # methods see what a real lab records, never the synthetic lab's ground truth
+            method.fit(train.recorded(), seed=spec.seed)
         fit_s = time.perf_counter() - t0
         if spec.env == "physics":
             env = PhysicsEnv(test, noise=True, seed=spec.seed)
@@ -237,7 +269,8 @@ def _run_job(spec: JobSpec) -> dict:
                            "generated": [np.round(gen[i], 2).tolist() for i in ex],
                            "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
         record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
-                        "tuning": tuning}
+                        "tuning": tuning, "device": params.get("device", "cpu"),
+                        "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train)}
         record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
                          "outcome_s": outcome_s}
     except Exception as exc:
@@ -286,25 +319,30 @@ def runnable_folds(dataset: PourDataset, split_name: str, fold_mode: str) -> tup
 def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, methods: Sequence[str],
               splits: Sequence[str], fold_mode: str, seeds: int, preset: str, env: str, out_dir: PathLike,
               threads: int, method_params: dict | None = None, tune: bool = False,
-              variants: dict | None = None) -> list[JobSpec]:
+              variants: dict | None = None, device: str = "cpu") -> list[JobSpec]:
     """One :class:`JobSpec` per (method, split, fold, seed), in that order.
 
     ``methods`` are labels: a method's name, or a variant's (``variants`` maps it to the
-    method); ``method_params`` are keyed by label.
+    method); ``method_params`` are keyed by label.  A stochastic method (its class's
+    ``stochastic``) runs with seeds ``0 .. seeds - 1``, a deterministic one with seed 0.
+    ``device`` is where the LSTMs train.
     """
     specs = []
     fold_lists = {sp: runnable_folds(dataset, sp, fold_mode)[0] for sp in splits}
     for label in methods:
         name = (variants or {}).get(label, label)
         params = dict((method_params or {}).get(label, {}))
-        if name == "lstm":
+        if is_checkpointed(name):
             params.setdefault("preset", preset)
             params.setdefault("train_frc", False)
             params.setdefault("progress", False)
-        config = get_method(name, **params).config()
+            if device != "cpu":
+                params.setdefault("device", device)
+        method = get_method(name, **params)
+        config = method.config()
         for sp in splits:
             for fold in fold_lists[sp]:
-                for seed in range(seeds):
+                for seed in range(seeds if method.stochastic else 1):
                     specs.append(JobSpec(name, params, config, sp, tuple(fold), seed, env, preset,
                                          str(dataset_path), dataset_hash, str(out_dir), threads, tune,
                                          label if label != name else ""))
@@ -312,17 +350,19 @@ def plan_jobs(dataset: PourDataset, dataset_path: PathLike, dataset_hash: str, m
 
 
 def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str] = SPLITS, fold_mode: str = "default",
-                  seeds: int = 1, preset: str = "default", env: str = "physics", data: PathLike | None = None,
+                  seeds: int = 3, preset: str = "default", env: str = "physics", data: PathLike | None = None,
                   out_dir: PathLike | None = None, jobs: int = 1, backend: str = "loky", scheduler: str | None = None,
                   force: bool = False, progress: bool = True, method_params: dict | None = None, data_seed: int = 0,
                   figures_dir: PathLike | None = None, tune: bool = True,
-                  variants: dict | None = None) -> RunReport:
+                  variants: dict | None = None, device: str = "cpu") -> RunReport:
     """Run (or resume) a benchmark; see ``pourbench run --help``.
 
     Writes the job records into ``out_dir/jobs/``, ``summary.csv`` and ``report.md``
     into ``out_dir``, and the figures into ``figures_dir`` when given.  With ``tune``, each
     job chooses its method's hyperparameters by the inner validation of
     :mod:`pourbench.eval._tuning` on its training trials (what was chosen is in the record).
+    Stochastic methods run with ``seeds`` seeds, deterministic ones once; ``device``
+    (``"cpu"`` or ``"cuda"``) is where the LSTMs train (CPU results are the reference).
     """
     from tqdm.auto import tqdm
 
@@ -364,7 +404,7 @@ def run_benchmark(methods: Sequence[str] = DEFAULT_METHODS, splits: Sequence[str
     _DATASETS[str(ds_path)] = ds
     threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
     specs = plan_jobs(ds, ds_path, dataset_hash, methods, splits, fold_mode, seeds, preset, env, out,
-                      threads, method_params, tune, variants)
+                      threads, method_params, tune, variants, device)
     report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
@@ -438,7 +478,7 @@ def _check_dataset(ds, splits, fold_mode) -> list:
 
 def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
     """Jobs in the order that keeps every worker busy to the end (longest processing time
-    first): the LSTM's by the time steps it trains on (its fit is ~70 % of a default
+    first): the LSTMs' by the time steps they train on (their fits are most of a default
     run's CPU time), then the rest by the DTW cells of their test-vs-generated matrix.
     """
     sizes = {}
@@ -447,9 +487,11 @@ def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
             train, test = split(ds, s.split, s.fold)
             sizes[s.split, s.fold] = (float(train.lengths.sum()), float(test.lengths.sum()) ** 2)
 
+    lstm = {s.method: is_checkpointed(s.method) for s in specs}
+
     def key(s):
         train_steps, test_cells = sizes[s.split, s.fold]
-        return (s.method != "lstm", -(train_steps if s.method == "lstm" else test_cells))
+        return (not lstm[s.method], -(train_steps if lstm[s.method] else test_cells))
 
     return sorted(specs, key=key)
 

@@ -14,6 +14,7 @@ from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
 
+PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
                   "stopped_tilted", "cut", "out_of_range")
 
@@ -40,6 +41,29 @@ def _cell(values):
         return f"{values[0]:.3g}"
     half = stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size)
     return f"{values.mean():.3g} ± {half:.2g}"
+
+
+def per_seed_tables(df: pd.DataFrame, splits: list) -> list[str]:
+    """Markdown lines: for each method run with several seeds, its value per seed and split
+    (a fold's value; the mean over folds where there are several)."""
+    multi = [m for m in dict.fromkeys(df.method) if df[df.method == m].seed.nunique() > 1]
+    if not multi:
+        return []
+    lines = ["## per seed", "", "Methods run with several seeds: each seed's value (mean over folds where there "
+             "are several); the spread between seeds is the variance of the method's training.", ""]
+    for metric in PER_SEED_METRICS:
+        sub = df[(df.metric == metric) & df.method.isin(multi)]
+        lines += [f"### {metric}", "", "| method | seed | " + " | ".join(splits) + " |",
+                  "|---|---" + "|---" * len(splits) + "|"]
+        for m in multi:
+            for seed in sorted(sub[sub.method == m].seed.unique()):
+                cells = []
+                for sp in splits:
+                    v = sub[(sub.method == m) & (sub.split == sp) & (sub.seed == seed)].value
+                    cells.append(f"{v.mean():.3g}" if len(v) else "—")
+                lines.append(f"| {m} | {seed} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
 
 
 def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
@@ -72,6 +96,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
                     cells.append(_cell(v) if len(v) else "—")
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
+        lines += per_seed_tables(df, splits)
     if failed:
         lines += ["## failed jobs", ""]
         for r in failed:

@@ -10,8 +10,9 @@ Run file::
 
     splits = ["cup", "material"]      # default: all seven
     folds = "default"                 # or "all"
-    seeds = 3
+    seeds = 3                         # of each stochastic method (deterministic ones: 1)
     preset = "default"                # the LSTM's training preset
+    device = "cpu"                    # where the LSTMs train ("cuda": a GPU)
     env = "physics"                   # or "frc"
     tune = true                       # the inner validation of each job's parameters
 
@@ -41,7 +42,8 @@ from ._harness import DEFAULT_METHODS
 
 FOLD_MODES = ("default", "all")
 ENVS = ("physics", "frc")
-RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune")
+RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune", "device")
+DEVICES = ("cpu", "cuda")
 
 
 class UsageError(ValueError):
@@ -61,17 +63,18 @@ class RunConfig:
     params: dict = field(default_factory=dict)
     splits: list = field(default_factory=lambda: list(SPLITS))
     folds: str = "default"
-    seeds: int = 1
+    seeds: int = 3
     preset: str = "default"
     env: str = "physics"
     tune: bool = True
+    device: str = "cpu"
 
     def base(self, label: str) -> str:
         return self.variants.get(label, label)
 
     def to_toml(self) -> str:
         lines = ["# the run that produced this results directory (pourbench run --config run.toml)"]
-        for key in ("splits", "folds", "seeds", "preset", "env", "tune"):
+        for key in ("splits", "folds", "seeds", "preset", "env", "tune", "device"):
             lines.append(f"{key} = {_toml_value(getattr(self, key))}")
         for label in self.methods:
             lines += ["", f"[methods.{_toml_key(label)}]"]
@@ -138,7 +141,7 @@ def _check_choice(what, value, accepted):
 
 
 def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, seeds=None, preset=None,
-                 env=None, tune=None) -> RunConfig:
+                 env=None, tune=None, device=None) -> RunConfig:
     """Combine a run file and command-line values (the latter win) and check everything.
 
     ``methods``: labels (a label is a method's name or a variant defined in the run file);
@@ -186,7 +189,8 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
             raise UsageError(f"method {label!r}: {exc}") from None
     cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
                     params={k: v for k, v in params.items() if k in labels and v})
-    given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune}
+    given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune,
+             "device": device}
     for key, value in given.items():
         value = value if value is not None else data.get(key)
         if value is not None:
@@ -200,4 +204,11 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
     if not isinstance(cfg.tune, bool):
         raise UsageError(f"tune must be true or false, got {cfg.tune!r}")
     _check_choice("preset", cfg.preset, sorted(PRESETS))
+    _check_choice("device", cfg.device, DEVICES)
+    if cfg.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise UsageError("device 'cuda' asked for, but torch sees no CUDA device here (torch "
+                             f"{torch.__version__}); leave --device out to train on the CPU")
     return cfg

@@ -11,8 +11,10 @@ configuration is then fitted on the whole training set by the harness.
 * **Budget.**  Every tuned method gets at most :data:`TUNING_BUDGET` configurations (its
   search space, :data:`SEARCH_SPACES`, lists them in order); a parameter the user fixed is
   not searched (candidates that differ only in it collapse into one).  ``knn`` has
-  nothing to tune; ``force-servo``'s constants are physical guesses, fixed on purpose; the
-  LSTM's checkpoint selection belongs to the LSTM issue (its presets are not searched here).
+  nothing to tune; ``force-servo``'s constants are physical guesses, fixed on purpose.
+* **The LSTMs** (``lstm``, ``lstm-robust``): their epochs are chosen by the same inner
+  fold and objective, as early stopping (:func:`select_checkpoint`): trained on the inner
+  training trials, each kept checkpoint rolled out on the held-out training elements.
 * **Objective.**  The two scores are on different scales, so candidates are ranked on
   each and the mean of the two ranks decides (ties: the lower W1-ratio, then the earlier
   candidate).  Rank averaging is scale-free and needs no weight between a shape score and
@@ -40,6 +42,7 @@ from ._outcome import outcome
 from ._scores import matrix_scores
 
 TUNING_BUDGET = 4
+TUNING_SEED = 0  # the tuning's fits and noise; its choice is shared by every seed of a job
 MIN_INNER_TEST = 6
 MAX_INNER_TEST = 60
 SEARCH_SPACES = {
@@ -94,13 +97,15 @@ def inner_fold(train: PourDataset, split_name: str) -> tuple[str, ...]:
     return best
 
 
-def validation_scores(method, inner_train: PourDataset, inner_test: PourDataset, seed: int,
+def validation_scores(method, inner_train: PourDataset | None, inner_test: PourDataset, seed: int,
                       D_test: np.ndarray | None = None) -> dict:
     """Fit ``method`` on ``inner_train`` (recorded view) and score it closed loop on ``inner_test``.
 
-    ``D_test``: the DTW matrix of ``inner_test``'s demonstrations, when the caller has it
-    (it is the same for every candidate)."""
-    method.fit(inner_train.recorded(), seed=seed)
+    ``inner_train=None``: score ``method`` as it is (already fitted).  ``D_test``: the DTW
+    matrix of ``inner_test``'s demonstrations, when the caller has it (it is the same for
+    every candidate).  Returns ``w1_ratio``, ``pour_error_pct`` and ``stopped``."""
+    if inner_train is not None:
+        method.fit(inner_train.recorded(), seed=seed)
     env = PhysicsEnv(inner_test, noise=True, seed=seed)
     r = rollout(method, env, inner_test.context, inner_test.theta[:, 0], t_max=inner_test.t_max)
     demos = inner_test.theta_list()
@@ -109,7 +114,42 @@ def validation_scores(method, inner_train: PourDataset, inner_test: PourDataset,
     w1 = matrix_scores(D_test, dtw_matrix(r.theta_list(), demos, n_jobs=1))[0]["w1_ratio"]
     out = outcome(inner_test, r.theta, r.lengths, r.stopped)
     pe = float(np.median(np.abs(out["pour_error_pct"])))
-    return {"w1_ratio": float(w1) if np.isfinite(w1) else np.inf, "pour_error_pct": pe if np.isfinite(pe) else np.inf}
+    return {"w1_ratio": float(w1) if np.isfinite(w1) else np.inf, "pour_error_pct": pe if np.isfinite(pe) else np.inf,
+            "stopped": float(np.mean(out["stopped"]))}
+
+
+def inner_split(train: PourDataset, split_name: str) -> tuple[tuple, PourDataset, PourDataset]:
+    """The inner fold, its training trials and its (at most :data:`MAX_INNER_TEST`) held-out trials."""
+    fold = inner_fold(train, split_name)
+    inner_train, inner_test = split(train, split_name, fold, min_test=MIN_INNER_TEST)
+    if len(inner_test) > MAX_INNER_TEST:
+        inner_test = inner_test.subset(np.linspace(0, len(inner_test) - 1, MAX_INNER_TEST).round().astype(int))
+    return fold, inner_train, inner_test
+
+
+def select_checkpoint(method, train: PourDataset, split_name: str, seed: int) -> dict:
+    """Early stopping by the closed-loop score (for methods with ``checkpoints_``, the LSTMs).
+
+    Fits ``method`` on the inner fold's training trials, scores each of its checkpoints
+    closed loop on the held-out training elements with :func:`validation_scores`, and
+    leaves it on the one :func:`choose` picks.  The method stays fitted on the inner
+    training trials: refitting on all of them would cost a second training and could not
+    use the chosen checkpoint's weights.  Returns the record of the selection.
+    """
+    fold, inner_train, inner_test = inner_split(train, split_name)
+    method.fit(inner_train.recorded(), seed=seed)
+    D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
+    table = []
+    for i, ck in enumerate(method.checkpoints_):
+        method.use_checkpoint(i)
+        table.append({"checkpoint": ck, **validation_scores(method, None, inner_test, seed, D_test)})
+    best = choose(table)
+    method.use_checkpoint(best)
+    return {"searched": True, "kind": "checkpoint", "inner_fold": list(fold), "n_inner_train": len(inner_train),
+            "n_inner_test": len(inner_test), "objective": "mean rank of w1_ratio and pour_error_pct",
+            "table": [{**r, **{k: (None if not np.isfinite(v) else v) for k, v in r.items()
+                               if k in ("w1_ratio", "pour_error_pct")}} for r in table],
+            "chosen": table[best]["checkpoint"]}
 
 
 def choose(table: Sequence[dict]) -> int:
@@ -133,10 +173,7 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
     cands = candidates(method, fixed, budget)
     if len(cands) == 1:
         return {**cands[0], **fixed}, {"searched": False, "budget": budget, "candidates": cands}
-    fold = inner_fold(train, split_name)
-    inner_train, inner_test = split(train, split_name, fold, min_test=MIN_INNER_TEST)
-    if len(inner_test) > MAX_INNER_TEST:
-        inner_test = inner_test.subset(np.linspace(0, len(inner_test) - 1, MAX_INNER_TEST).round().astype(int))
+    fold, inner_train, inner_test = inner_split(train, split_name)
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
     table = []
     for cand in cands:

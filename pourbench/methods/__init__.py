@@ -34,7 +34,9 @@ _LAZY = {
     "ProMP": "._promp",
     # the paper's networks and the learned environment
     "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
-    "train_network": "._networks", "PRESETS": "._presets", "stop_labels": "._lstm",
+    "train_network": "._training", "train_networks": "._training", "NetworkTask": "._training",
+    "PRESETS": "._presets", "network_seeds": "._presets", "stop_labels": "._lstm",
+    "RobustLSTMGenerator": "._lstm_robust",
     "ForceModel": "._learned_force", "LearnedForceEnv": "._learned_force",
 }
 

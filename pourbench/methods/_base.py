@@ -81,6 +81,9 @@ class TrajectoryGenerator:
     name: str = "base"
     uses_force_feedback: bool = False
     closed_loop: bool = True
+    #: the fit draws random numbers from its seed (network initialisation, EM's start):
+    #: the harness runs such a method with every seed, a deterministic one with seed 0
+    stochastic: bool = False
 
     def __init_subclass__(cls, **kwargs):
         # the framework, not each method, refuses to generate before fit

@@ -86,6 +86,7 @@ class GMRGenerator(ParametricOpenLoop):
     """
 
     name = "gmr"
+    stochastic = True
 
     def __init__(self, n_components: int = 8, n_neighbors: int = 15, n_time: int = 50, reg_covar: float = 1e-3,
                  regressor="kernel_ridge"):
@@ -260,6 +261,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     """
 
     name = "gmr-ds"
+    stochastic = True
     uses_force_feedback = True
 
     def __init__(self, n_components: int = 10, reg_covar: float = 1e-3, subsample: int = 2,

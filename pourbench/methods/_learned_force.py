@@ -13,8 +13,9 @@ import torch
 
 from ..sim import Environment
 from ._base import NotFittedError
-from ._networks import SeqNet, SequenceScaling, fit_network
-from ._presets import network_seeds, preset_epochs
+from ._networks import SeqNet, SequenceScaling
+from ._presets import network_seeds, preset_epochs, preset_schedule
+from ._training import NetworkTask, train_networks
 
 
 class ForceModel:
@@ -28,33 +29,46 @@ class ForceModel:
         Override, e.g. ``{"frc": 500}``.
     hidden : int
         LSTM units (the paper: 16).
+    device : str
+        Where to train (``"cpu"`` or ``"cuda"``).
     progress : bool
         Show a progress bar.
     """
 
     def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
-                 progress: bool = True):
+                 device: str = "cpu", progress: bool = True):
         self.preset = preset
         self.epochs = epochs
         self.hidden = hidden
+        self.device = device
         self.progress = progress
 
-    def fit(self, train, seed: int = 0, scaling: SequenceScaling | None = None) -> ForceModel:
-        """Train ``frc`` on ``train`` (a :class:`~pourbench.data.PourDataset`)."""
-        epochs = preset_epochs(self.preset, self.epochs)["frc"]
-        self.scaling_ = scaling or SequenceScaling.from_dataset(train)
-        sc = self.scaling_
-        L = train.lengths
+    def task(self, train, seed: int, scaling: SequenceScaling) -> NetworkTask:
+        """``frc``'s training task on ``train`` (to be trained beside other networks)."""
+        sc = scaling
+        x = sc.force_inputs(train.padded("theta", "zero"), train.context).astype(np.float32)
+        y = (train.padded("force", "zero") - sc.f_mean) / sc.f_std
+        return NetworkTask("frc", x, y, train.lengths, "regression", 1, preset_epochs(self.preset, self.epochs)["frc"],
+                           network_seeds(seed)["frc"])
+
+    def adopt(self, net: SeqNet, log, train, scaling: SequenceScaling) -> ForceModel:
+        """Take ``net`` (trained on :meth:`task`) as the fitted network."""
+        self.scaling_, self.net_, self.log_ = scaling, net, log
+        sc, L = scaling, train.lengths
         force0 = train.padded("force", "zero")
         x = torch.tensor(sc.force_inputs(train.padded("theta", "zero"), train.context), dtype=torch.float32)
-        y = (force0 - sc.f_mean) / sc.f_std
-        self.net_, self.log_ = fit_network("frc", x, y, L, "regression", 1, self.hidden, epochs,
-                                           network_seeds(seed)["frc"], self.progress)
         valid = np.arange(train.t_max)[None, :] < L[:, None]
         with torch.no_grad():
             pf = self.net_(x)[..., 0].numpy() * sc.f_std + sc.f_mean
         self.training_error_ = float((((pf - force0) ** 2 * valid).sum(1) / L).mean())
         return self
+
+    def fit(self, train, seed: int = 0, scaling: SequenceScaling | None = None) -> ForceModel:
+        """Train ``frc`` on ``train`` (a :class:`~pourbench.data.PourDataset`)."""
+        sc = scaling or SequenceScaling.from_dataset(train)
+        net, log, _ = train_networks([self.task(train, seed, sc)], self.hidden, schedule=preset_schedule(self.preset),
+                                     device=self.device, progress=self.progress, desc="lstm")[0]
+        return self.adopt(net, log, train, sc)
 
     def force_env(self, z, dt: float = 1 / 60) -> LearnedForceEnv:
         """An environment whose force comes from this model, for contexts ``z`` (n, 8)."""

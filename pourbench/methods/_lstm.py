@@ -25,8 +25,9 @@ import torch
 
 from ._base import Contexts, TrajectoryGenerator
 from ._learned_force import ForceModel, LearnedForceEnv
-from ._networks import SeqNet, SequenceScaling, TrainingLog, fit_network, plot_training_curves
-from ._presets import network_seeds, preset_epochs
+from ._networks import SeqNet, SequenceScaling, TrainingLog, plot_training_curves
+from ._presets import checkpoint_epochs, network_seeds, preset_epochs, preset_schedule
+from ._training import NetworkTask, train_networks
 
 # models saved before the networks moved to ._networks pickled these names from here
 _PICKLED_HERE = (SeqNet, TrainingLog)
@@ -56,7 +57,8 @@ class LSTMGenerator(TrajectoryGenerator):
     Parameters
     ----------
     preset : {"default", "paper", "smoke"}
-        Epochs for vel / stp / frc (``paper``: 4000 / 2000 / 2000).
+        Epochs for vel / stp / frc (``paper``: 4000 / 2000 / 2000; ``default``: 300 / 150
+        / 150), one full-batch Adam step per epoch.
     epochs : dict, optional
         Override the preset's epochs, e.g. ``{"vel": 500}``.
     hidden : int
@@ -66,56 +68,133 @@ class LSTMGenerator(TrajectoryGenerator):
         covers the whole final rest when that is longer).
     train_frc : bool
         Also train ``frc`` (needed for :meth:`force_env`).
+    max_trials : int or None
+        Train on at most this many trials, drawn from the fit's seed (``None``: all, as
+        the paper).  The training time grows with the trials; 400 trials of ~400 steps are
+        ample data for networks of ~1,300 weights, and it keeps three seeds of the two LSTM
+        methods inside a default run (docs/design.md, section 5.4).
+    device : str
+        Where to train (``"cpu"`` or ``"cuda"``); generation always runs on the CPU.
     progress : bool
         Show a progress bar per network.
+
+    Attributes
+    ----------
+    checkpoints_ : list of dict
+        ``{"vel": epoch, "stp": epoch}`` of each kept checkpoint (evenly spaced over the
+        epochs, :data:`~pourbench.methods._presets.N_CHECKPOINTS`); :meth:`use_checkpoint`
+        switches to one.  The harness picks it by a closed-loop score on held-out
+        training elements; the last one is the fully trained system.
+    checkpoint_ : int
+        The checkpoint in use.
     """
 
     name = "lstm"
     uses_force_feedback = True
+    stochastic = True
 
     def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
-                 stop_window: int = 6, train_frc: bool = True, progress: bool = True):
+                 stop_window: int = 6, train_frc: bool = True, max_trials: int | None = 400, device: str = "cpu",
+                 progress: bool = True):
         self.preset = preset
         self.epochs = epochs
         self.hidden = hidden
         self.stop_window = stop_window
         self.train_frc = train_frc
+        self.max_trials = max_trials
+        self.device = device
         self.progress = progress
 
-    def fit(self, train, seed: int = 0):
-        epochs = preset_epochs(self.preset, self.epochs)
-        seeds = network_seeds(seed)
+    def training_targets(self, train, sc):
+        """The inputs and targets of ``vel`` and ``stp``: (x_vel, y_vel, L_vel, x_stp, y_stp, L_stp)."""
         L = train.lengths
-        valid = np.arange(train.t_max)[None, :] < L[:, None]
-        sc = self.scaling_ = SequenceScaling.from_dataset(train)
         z = train.context
-        x_zero = torch.tensor(sc.inputs(train.padded("theta", "zero"), train.padded("force", "zero"), z),
-                              dtype=torch.float32)
-        x_last = torch.tensor(sc.inputs(train.padded("theta", "last"), train.padded("force", "last"), z),
-                              dtype=torch.float32)
+        x_zero = sc.inputs(train.padded("theta", "zero"), train.padded("force", "zero"), z)
+        x_last = sc.inputs(train.padded("theta", "last"), train.padded("force", "last"), z)
         th = train.theta
         omega_valid = np.arange(train.t_max - 1)[None, :] < (L - 1)[:, None]
         y_vel = np.zeros_like(th)
         y_vel[:, :-1] = np.where(omega_valid, np.diff(th, axis=1), 0.0) / sc.omega_std
-        y_stp = stop_labels(th, L, self.stop_window)
-        self.vel_, log_vel = fit_network("vel", x_zero, y_vel, L - 1, "regression", 1, self.hidden,
-                                         epochs["vel"], seeds["vel"], self.progress)
-        self.stp_, log_stp = fit_network("stp", x_last, y_stp, L, "classification", 2, self.hidden,
-                                         epochs["stp"], seeds["stp"], self.progress)
+        return x_zero, y_vel, L - 1, x_last, stop_labels(th, L, self.stop_window), L
+
+    def _augment(self, x_vel, y_vel, x_stp, seed):
+        """Hook for training on other states than the demonstrations' (``lstm-robust``)."""
+        return x_vel, y_vel, x_stp
+
+    def _training_subset(self, train, seed):
+        if self.max_trials is None or len(train) <= self.max_trials:
+            return train
+        if self.max_trials < 1:
+            raise ValueError(f"max_trials must be >= 1 or None, got {self.max_trials}")
+        rng = np.random.default_rng([seed, 15485863])
+        return train.subset(np.sort(rng.choice(len(train), self.max_trials, replace=False)))
+
+    def fit(self, train, seed: int = 0):
+        train = self._training_subset(train, seed)
+        self._fit_teacher_forced(train, seed, self.train_frc)
+        return self
+
+    def _fit_teacher_forced(self, train, seed, with_frc):
+        """The paper's training: vel and stp on the demonstrations (and ``_augment``'s
+        copies), frc beside them when ``with_frc``."""
+        self.n_train_trials_ = len(train)
+        epochs = preset_epochs(self.preset, self.epochs)
+        seeds = network_seeds(seed)
+        sc = self.scaling_ = SequenceScaling.from_dataset(train)
+        x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = self.training_targets(train, sc)
+        xa_vel, ya_vel, xa_stp = self._augment(x_vel, y_vel, x_stp, seed)
+        reps = xa_vel.shape[0] // x_vel.shape[0]
+        ck = {k: checkpoint_epochs(epochs[k]) for k in ("vel", "stp")}
+        tasks = [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
+                             epochs["vel"], seeds["vel"], checkpoints=ck["vel"]),
+                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
+                             "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"])]
+        force_model = None
+        if with_frc:
+            force_model = ForceModel(self.preset, self.epochs, self.hidden, self.device, self.progress)
+            if reps == 1:  # trained beside vel and stp (batched on CUDA)
+                tasks.append(force_model.task(train, seed, sc))
+        trained = train_networks(tasks, self.hidden, schedule=preset_schedule(self.preset), device=self.device,
+                                 progress=self.progress, desc=self.name)
+        (vel, log_vel, snap_vel), (stp, log_stp, snap_stp) = trained[:2]
         self.logs_ = {"vel": log_vel, "stp": log_stp}
-        with torch.no_grad():
-            vmask = np.arange(train.t_max)[None, :] < (L - 1)[:, None]
-            pred = self.vel_(x_zero)[..., 0].numpy() * sc.omega_std
-            per = ((pred - y_vel * sc.omega_std) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
-            errors = {"vel_mse": float(per.mean()),
-                      "stp_accuracy": float((self.stp_(x_last).argmax(-1).numpy() == y_stp)[valid].mean())}
+        # checkpoint i pairs vel's and stp's i-th (the same fraction of their epochs)
+        self.checkpoints_ = [{"vel": int(a), "stp": int(b)} for a, b in zip(ck["vel"], ck["stp"])]
+        self._checkpoint_nets = [(snap_vel.get(a, vel), snap_stp.get(b, stp))
+                                 for a, b in zip(ck["vel"], ck["stp"])] or [(vel, stp)]
+        self.vel_, self.stp_ = vel, stp
+        self.checkpoint_ = len(self._checkpoint_nets) - 1
+        errors = self._training_errors(x_vel, y_vel, L_vel, x_stp, y_stp, L_stp)
         self.force_model_ = None
-        if self.train_frc:
-            self.force_model_ = ForceModel(self.preset, self.epochs, self.hidden, self.progress).fit(
-                train, seed=seed, scaling=sc)
-            self.logs_["frc"] = self.force_model_.log_
-            errors["frc_mse"] = self.force_model_.training_error_
+        if force_model is not None:
+            if len(trained) > 2:
+                force_model.adopt(trained[2][0], trained[2][1], train, sc)
+            else:
+                force_model.fit(train, seed=seed, scaling=sc)
+            self.force_model_ = force_model
+            self.logs_["frc"] = force_model.log_
+            errors["frc_mse"] = force_model.training_error_
         self.training_errors_ = errors
+
+    def _training_errors(self, x_vel, y_vel, L_vel, x_stp, y_stp, L_stp) -> dict:
+        """Teacher-forced errors on the (clean) training trials, in the data's units."""
+        sc = self.scaling_
+        with torch.no_grad():
+            vmask = np.arange(y_vel.shape[1])[None, :] < L_vel[:, None]
+            pred = self.vel_(torch.tensor(x_vel, dtype=torch.float32))[..., 0].numpy() * sc.omega_std
+            per = ((pred - y_vel * sc.omega_std) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
+            smask = np.arange(y_stp.shape[1])[None, :] < L_stp[:, None]
+            hit = self.stp_(torch.tensor(x_stp, dtype=torch.float32)).argmax(-1).numpy() == y_stp
+        return {"vel_mse": float(per.mean()), "stp_accuracy": float(hit[smask].mean())}
+
+    def use_checkpoint(self, index: int):
+        """Generate with checkpoint ``index`` of :attr:`checkpoints_` (``-1``: the last)."""
+        self.check_fitted()
+        n = len(self._checkpoint_nets)
+        if not -n <= index < n:
+            raise IndexError(f"checkpoint {index} out of range: this model kept {n}")
+        self.checkpoint_ = index % n
+        self.vel_, self.stp_ = self._checkpoint_nets[self.checkpoint_]
         return self
 
     def __setstate__(self, state):
@@ -130,12 +209,17 @@ class LSTMGenerator(TrajectoryGenerator):
             frc = state.pop("frc_", None)
             state["force_model_"] = None
             if frc is not None:
-                fm = ForceModel(state.get("preset", "default"), state.get("epochs"), state.get("hidden", 16), False)
+                fm = ForceModel(state.get("preset", "default"), state.get("epochs"), state.get("hidden", 16),
+                                progress=False)
                 fm.scaling_, fm.net_ = state["scaling_"], frc
                 fm.log_ = state.get("logs_", {}).get("frc")
                 fm.training_error_ = state.get("training_errors_", {}).get("frc_mse")
                 state["force_model_"] = fm
+        state.setdefault("device", "cpu")
         self.__dict__.update(state)
+        if "_checkpoint_nets" not in self.__dict__ and "vel_" in self.__dict__:
+            self._checkpoint_nets = [(self.vel_, self.stp_)]
+            self.checkpoints_, self.checkpoint_ = [{}], 0
 
     # -- generation (Alg. 1/2) ------------------------------------------------------------
     def reset(self, contexts: Contexts) -> None:
@@ -155,6 +239,8 @@ class LSTMGenerator(TrajectoryGenerator):
             w, self._vel_state = self.vel_.step(x, self._vel_state)
             s, self._stp_state = self.stp_.step(x, self._stp_state)
         omega = w[:, 0].double().numpy() * self.scaling_.omega_std
+        #: stp's probability of "stop" at the last step (for diagnostics)
+        self.stop_probability_ = torch.softmax(s, -1)[:, 1].double().numpy()
         stop = s.argmax(-1).numpy() == 1
         return omega, stop
 

@@ -5,14 +5,11 @@ state computed from the first input: ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``.
 
 Inputs are standardised with the training set's statistics (:class:`SequenceScaling`,
 stored with the model); targets of ``vel`` and ``frc`` are scaled by their training
-standard deviation.  Training: full batch, Adam, learning rate 0.01, computed over
-length buckets (:func:`train_network`), which gives the padded full batch's loss and
-gradient while skipping most padded steps.
+standard deviation.  How they are trained is in :mod:`._training`.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,78 +88,6 @@ class SequenceScaling:
 class TrainingLog:
     loss: list
     seconds: float
-
-
-def length_buckets(lengths: np.ndarray, n_buckets: int) -> list[np.ndarray]:
-    """Trial indices sorted by length and cut into ``n_buckets`` groups of similar length."""
-    order = np.argsort(lengths, kind="stable")
-    return [b for b in np.array_split(order, max(1, min(n_buckets, lengths.size))) if b.size]
-
-
-def train_network(net, x, y, lengths, kind: str, epochs: int, seed: int, lr: float = 0.01,
-                  desc: str = "", progress: bool = True, buckets: int | None = None) -> TrainingLog:
-    """Full-batch Adam on one network; returns the loss per epoch.
-
-    ``kind`` is ``"regression"`` (y: (n, T)) or ``"classification"`` (y: (n, T) of 0/1).
-    ``lengths``: the number of valid steps of each trial for this loss.
-    ``buckets``: default one per 100 trials, at most 8 (each bucket costs one pass over
-    its time steps, so small batches gain nothing from splitting).
-
-    Each epoch is one full-batch gradient step, computed bucket by bucket: trials sorted
-    by length and cut into ``buckets`` groups, each padded only to its own longest trial.
-    The loss is a weighted sum over the groups, so loss and gradient equal the padded
-    full batch's (``buckets=1``) while far fewer padded steps are computed; on CPU this
-    is also much faster than ``pack_padded_sequence``, whose varying batch sizes cost
-    ~60x here (measured in ``benchmarks/bench_lstm.py``).
-    """
-    from tqdm.auto import tqdm
-
-    torch.manual_seed(seed)
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
-    L = np.asarray(lengths)
-    n = L.size
-    if buckets is None:
-        buckets = int(np.clip(n // 100, 1, 8))
-    groups = []
-    total_steps = float(np.maximum(L, 0).sum())
-    for b in length_buckets(L, buckets):
-        Tb = min(max(int(L[b].max()), 1), x.shape[1])
-        idx = torch.as_tensor(b)
-        mask = (torch.arange(Tb)[None, :] < torch.as_tensor(L[b])[:, None]).to(x.dtype)
-        groups.append((x[idx, :Tb], y[idx, :Tb], mask))
-    losses = []
-    t0 = time.perf_counter()
-    bar = tqdm(range(epochs), desc=desc, disable=not progress, leave=False, mininterval=0.5)
-    for _ in bar:
-        opt.zero_grad()
-        total = 0.0
-        for xb, yb, mask in groups:
-            out = net(xb)
-            if kind == "regression":
-                err = (out[..., 0] - yb) ** 2
-                per = (err * mask).sum(1) / mask.sum(1).clamp(min=1)
-                part = per.sum() / n
-            else:
-                logp = torch.log_softmax(out, dim=-1)
-                nll = -logp.gather(-1, yb[..., None].long())[..., 0]
-                # the paper sums over steps and trials; the mean over valid steps has the
-                # same minimiser and keeps Adam's step independent of the data's size
-                part = (nll * mask).sum() / total_steps
-            part.backward()
-            total += float(part.detach())
-        opt.step()
-        losses.append(total)
-        bar.set_postfix(loss=f"{total:.4g}", refresh=False)
-    return TrainingLog(losses, time.perf_counter() - t0)
-
-
-def fit_network(key: str, x, y, lengths, kind: str, n_out: int, hidden: int, epochs: int, seed: int,
-                progress: bool) -> tuple[SeqNet, TrainingLog]:
-    """A new :class:`SeqNet` initialised from ``seed`` and trained on ``(x, y)``."""
-    torch.manual_seed(seed)
-    net = SeqNet(x.shape[-1], n_out, hidden)
-    yt = torch.tensor(y, dtype=torch.float32 if kind == "regression" else torch.int64)
-    return net, train_network(net, x, yt, lengths, kind, epochs, seed, desc=f"lstm {key}", progress=progress)
 
 
 def plot_training_curves(logs: dict, path) -> None:

@@ -6,11 +6,17 @@ from __future__ import annotations
 import numpy as np
 
 PRESETS = {
+    # the paper's epochs, one full-batch Adam step per epoch
     "paper": {"vel": 4000, "stp": 2000, "frc": 2000},
     "default": {"vel": 300, "stp": 150, "frc": 150},
-    "smoke": {"vel": 150, "stp": 80, "frc": 80},  # for tests on small datasets
+    "smoke": {"vel": 150, "stp": 80, "frc": 80},  # full batch, for tests on small datasets
 }
+# one full-batch Adam step per epoch for every preset: one step per length bucket (a
+# minibatch of similar lengths) fit far worse per unit of compute (vel's teacher-forced
+# loss 0.15 after 40 epochs = 320 steps, against 0.027 after 300 full-batch steps)
+SCHEDULES = {"paper": "full", "default": "full", "smoke": "full"}
 NETWORKS = ("vel", "stp", "frc")
+N_CHECKPOINTS = 4  # per network, evenly spaced over its epochs; the closed-loop validation picks one
 
 
 def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
@@ -21,6 +27,19 @@ def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
     if unknown:
         raise ValueError(f"unknown network(s) {sorted(unknown)} in epochs; the networks are {', '.join(NETWORKS)}")
     return {**PRESETS[preset], **(epochs or {})}
+
+
+def preset_schedule(preset: str) -> str:
+    """The training schedule of ``preset`` (see :mod:`pourbench.methods._training`)."""
+    preset_epochs(preset)
+    return SCHEDULES[preset]
+
+
+def checkpoint_epochs(epochs: int, n: int = N_CHECKPOINTS) -> tuple:
+    """``n`` epochs evenly spaced over ``1..epochs``, the last one included."""
+    if epochs <= 0:
+        return ()
+    return tuple(sorted({max(1, round(epochs * (i + 1) / n)) for i in range(n)}))
 
 
 def network_seeds(seed: int) -> dict:

@@ -21,6 +21,7 @@ ENTRY_POINT_GROUP = "pourbench.methods"
 
 BUILTINS = {
     "lstm": "pourbench.methods._lstm:LSTMGenerator",
+    "lstm-robust": "pourbench.methods._lstm_robust:RobustLSTMGenerator",
     "dmp": "pourbench.methods._baselines:DMPGenerator",
     "gmr": "pourbench.methods._baselines:GMRGenerator",
     "gmr-ds": "pourbench.methods._baselines:GMRDynamicGenerator",

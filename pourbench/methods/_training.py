@@ -1,0 +1,372 @@
+"""Training the paper's small LSTMs: one at a time, or many together in one recurrence.
+
+:func:`train_networks` trains a list of :class:`NetworkTask` with one of two kernels:
+
+* ``batched=False``: each network is a ``torch.nn.LSTM`` (its fused C++ loop) with
+  ``torch.optim.Adam``, one after another.  Fastest on a CPU: at hidden size 16 and ~1000
+  trials a step is already compute-bound there (``nn.LSTM``'s time grows linearly with the
+  hidden size from 16 up, measured in ``benchmarks/bench_training.py``), so stacking
+  networks has no overhead to amortise.
+* ``batched=True`` (the default on CUDA): the networks of all tasks in one recurrence,
+  described below.  On a GPU the per-step work of one small network is far too little to
+  fill the device, and stacking K networks issues the same number of kernels for K times
+  the work.
+
+**The schedule** (``schedule``): ``"full"`` takes one Adam step per epoch on the full
+batch, computed bucket by bucket (trials sorted by length and cut into groups, each
+padded only to its own longest trial; the loss is weighted so that loss and gradient
+equal the padded full batch's); ``"buckets"`` takes one step per bucket (a minibatch of
+trials of similar length), the buckets in an order fixed by the epoch number, so that a
+network's schedule never depends on which others are trained beside it.
+
+The three networks of several seeds (``vel``, ``stp``, ``frc`` x seeds) see the same
+training trials, so they can share one pass over time: their weights are stacked along a
+leading "network" axis and every step is one batched matrix product (``baddbmm``) and a
+few element-wise operations for all of them.  At hidden size 16 the per-step work of one
+network is far too small for the CPU (or a GPU); what costs is the number of operations
+issued, and stacking K networks issues the same number for K times the work.
+
+**Why not ``torch.nn.LSTM`` or ``torch.func.vmap``.**  ``nn.LSTM`` has one weight set
+per module, and its fused kernels have no batching rule for ``vmap``; a block-diagonal
+LSTM of hidden size 16 K costs K^2 the work.
+
+**Same result alone or together** (``batched=True``).  Every operation acts on each network's slice on its
+own (batched products, element-wise functions, reductions over a slice's own axes); the
+loss is a sum of per-network losses, so a network's gradient is its own loss's; and
+:class:`MaskedAdam` is element-wise with a step count per network.  A network that has
+done its epochs leaves the batch (its weights stop changing and its trials stop being
+computed).  So a network trained beside others ends with the same weights, bit for bit,
+as when trained alone (``tests/test_ensemble.py``).  Each network starts from the
+initialisation ``SeqNet`` gives it under its own seed, as when trained by itself.
+
+**The two kernels agree**: same loss, buckets, schedule, Adam and initial weights; the
+batched LSTM cell is written out (gates in ``nn.LSTM``'s order i, f, g, o, both of its
+biases), so the weights follow the per-network kernel's up to floating-point rounding.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ._networks import SeqNet, TrainingLog
+
+
+@dataclass
+class NetworkTask:
+    """One network to train: its inputs, targets, loss and schedule.
+
+    x : (n, T, n_in) standardised inputs; y : (n, T) targets (classes 0/1 for
+    ``"classification"``); lengths : (n,) valid steps of each trial for the loss.
+    """
+
+    key: str
+    x: np.ndarray
+    y: np.ndarray
+    lengths: np.ndarray
+    kind: str
+    n_out: int
+    epochs: int
+    seed: int
+    checkpoints: tuple = ()  # epochs after which a copy of the network is kept
+    init: SeqNet | None = None  # start from these weights instead of SeqNet's under ``seed``
+
+
+_PARAMS = ("w_init", "b_init", "w_ih", "b_ih", "b_hh", "w_hh", "w_out", "b_out")
+
+
+class MaskedAdam:
+    """Adam (torch's defaults and update formula) on stacked weights, one step count per network.
+
+    Only the networks in ``active`` move; the others keep their weights and moments.
+    """
+
+    def __init__(self, params: dict, n_networks: int, lr: float = 0.01, betas=(0.9, 0.999), eps: float = 1e-8):
+        self.params, self.lr, self.betas, self.eps = params, lr, betas, eps
+        self.m = {k: torch.zeros_like(p) for k, p in params.items()}
+        self.v = {k: torch.zeros_like(p) for k, p in params.items()}
+        self.t = np.zeros(n_networks, dtype=np.int64)
+
+    @torch.no_grad()
+    def step(self, active: torch.Tensor, grads: dict) -> None:
+        b1, b2 = self.betas
+        self.t[active.cpu().numpy()] += 1
+        t = torch.as_tensor(self.t[active.cpu().numpy()], dtype=torch.float64)
+        bc1 = (1 - b1 ** t).to(torch.float32)
+        bc2_sqrt = torch.sqrt(1 - b2 ** t).to(torch.float32)
+        for k, p in self.params.items():
+            g = grads[k]
+            shape = (-1,) + (1,) * (p.dim() - 1)
+            m = self.m[k][active].mul_(b1).add_(g, alpha=1 - b1)
+            v = self.v[k][active].mul_(b2).addcmul_(g, g, value=1 - b2)
+            denom = (v.sqrt() / bc2_sqrt.to(p.device).view(shape)).add_(self.eps)
+            p[active] = p[active] - (self.lr / bc1.to(p.device).view(shape)) * m / denom
+            self.m[k][active] = m
+            self.v[k][active] = v
+
+
+def _stack(nets: list[SeqNet], n_in: int, n_out: int, device) -> dict:
+    """Each network's weights, transposed for ``x @ W`` and zero-padded to common sizes
+    (a zero input column and an unused output unit get zero gradients and never move)."""
+    K, H = len(nets), nets[0].lstm.hidden_size
+    P = {"w_init": torch.zeros(K, n_in, H), "b_init": torch.zeros(K, 1, H),
+         "w_ih": torch.zeros(K, n_in, 4 * H), "b_ih": torch.zeros(K, 1, 4 * H), "b_hh": torch.zeros(K, 1, 4 * H),
+         "w_hh": torch.zeros(K, H, 4 * H), "w_out": torch.zeros(K, H, n_out), "b_out": torch.zeros(K, 1, n_out)}
+    with torch.no_grad():
+        for k, net in enumerate(nets):
+            a, o = net.init.in_features, net.out.out_features
+            P["w_init"][k, :a] = net.init.weight.T
+            P["b_init"][k, 0] = net.init.bias
+            P["w_ih"][k, :a] = net.lstm.weight_ih_l0.T
+            P["b_ih"][k, 0] = net.lstm.bias_ih_l0
+            P["b_hh"][k, 0] = net.lstm.bias_hh_l0
+            P["w_hh"][k] = net.lstm.weight_hh_l0.T
+            P["w_out"][k, :, :o] = net.out.weight.T
+            P["b_out"][k, 0, :o] = net.out.bias
+    return {k: v.to(device) for k, v in P.items()}
+
+
+def _unstack(P: dict, k: int, n_in: int, n_out: int, hidden: int) -> SeqNet:
+    net = SeqNet(n_in, n_out, hidden)
+    with torch.no_grad():
+        net.init.weight.copy_(P["w_init"][k, :n_in].T)
+        net.init.bias.copy_(P["b_init"][k, 0])
+        net.lstm.weight_ih_l0.copy_(P["w_ih"][k, :n_in].T)
+        net.lstm.bias_ih_l0.copy_(P["b_ih"][k, 0])
+        net.lstm.bias_hh_l0.copy_(P["b_hh"][k, 0])
+        net.lstm.weight_hh_l0.copy_(P["w_hh"][k].T)
+        net.out.weight.copy_(P["w_out"][k, :, :n_out].T)
+        net.out.bias.copy_(P["b_out"][k, 0, :n_out])
+    return net.cpu()
+
+
+def stacked_forward(P: dict, x: torch.Tensor) -> torch.Tensor:
+    """The stacked networks on their inputs: x (K, n, T, n_in) -> (K, n, T, n_out).
+
+    The paper's initial state (``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``), then the LSTM cell
+    in ``nn.LSTM``'s gate order (i, f, g, o) and the output layer.
+    """
+    K, n, T, n_in = x.shape
+    H = P["w_hh"].shape[1]
+    c = torch.baddbmm(P["b_init"], x[:, :, 0], P["w_init"])
+    h = torch.tanh(c)
+    gx = torch.baddbmm(P["b_ih"] + P["b_hh"], x.reshape(K, n * T, n_in), P["w_ih"]).reshape(K, n, T, 4 * H)
+    hs = []
+    # unbind: one backward for all steps' slices (indexing gx[:, :, t] would allocate a
+    # zero gradient of gx's full size at every step)
+    for g_t in gx.unbind(2):
+        g = torch.baddbmm(g_t, h, P["w_hh"])
+        s = torch.sigmoid(g)
+        i, f, o = s[..., :H], s[..., H:2 * H], s[..., 3 * H:]
+        c = torch.addcmul(f * c, i, torch.tanh(g[..., 2 * H:3 * H]))
+        h = o * torch.tanh(c)
+        hs.append(h)
+    hs = torch.stack(hs, 2)
+    return torch.baddbmm(P["b_out"], hs.reshape(K, n * T, H), P["w_out"]).reshape(K, n, T, -1)
+
+
+def length_buckets(lengths: np.ndarray, n_buckets: int) -> list[np.ndarray]:
+    """Trial indices sorted by length and cut into ``n_buckets`` groups of similar length."""
+    order = np.argsort(lengths, kind="stable")
+    return [b for b in np.array_split(order, max(1, min(n_buckets, lengths.size))) if b.size]
+
+
+def default_buckets(n: int) -> int:
+    """One bucket per 100 trials, at most 8 (each bucket costs one pass over its steps)."""
+    return int(np.clip(n // 100, 1, 8))
+
+
+def bucket_order(epoch: int, n_buckets: int) -> np.ndarray:
+    """The order of the buckets in ``epoch`` under the ``"buckets"`` schedule."""
+    return np.random.default_rng([epoch, 7919]).permutation(n_buckets)
+
+
+def bucket_loss(out, y, mask, kind: str, scale: float):
+    """One network's loss on one bucket: out (nb, Tb, n_out), y and mask (nb, Tb).
+
+    Regression: the sum over trials of each trial's mean squared error over its valid
+    steps, divided by ``scale`` (the number of trials it is averaged over); classification:
+    the cross-entropy summed over valid steps, divided by ``scale`` (the number of steps).
+    The paper sums over steps and trials; a mean has the same minimiser and keeps Adam's
+    step independent of the data's size.
+    """
+    if kind == "regression":
+        err = (out[..., 0] - y) ** 2
+        return ((err * mask).sum(1) / mask.sum(1).clamp(min=1)).sum() / scale
+    logp = torch.log_softmax(out, dim=-1)
+    nll = -logp.gather(-1, y[..., None].long())[..., 0]
+    return (nll * mask).sum() / scale
+
+
+def _loss_scale(kind: str, lengths: np.ndarray) -> float:
+    return float(lengths.size) if kind == "regression" else float(np.maximum(lengths, 0).sum()) or 1.0
+
+
+def _check_tasks(tasks):
+    n, T = np.shape(tasks[0].x)[:2]
+    for t in tasks:
+        if np.shape(t.x)[:2] != (n, T) or np.shape(t.y)[:2] != (n, T) or np.shape(t.lengths) != (n,):
+            raise ValueError(f"task {t.key!r}: every task must be over the same {n} trials of {T} steps")
+        if t.kind not in ("regression", "classification"):
+            raise ValueError(f"task {t.key!r}: unknown kind {t.kind!r}")
+    return n, T
+
+
+def _steps(schedule: str, epoch: int, n_groups: int) -> list[list[int]]:
+    """The buckets of each Adam step of ``epoch``."""
+    if schedule == "full":
+        return [list(range(n_groups))]
+    if schedule == "buckets":
+        return [[int(g)] for g in bucket_order(epoch, n_groups)]
+    raise ValueError(f"unknown schedule {schedule!r} (full or buckets)")
+
+
+def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float = 0.01, schedule: str = "full",
+                   buckets: int | None = None, device: str = "cpu", batched: bool | None = None,
+                   progress: bool = True, desc: str = "lstm"):
+    """Train every task's network (see the module docstring).
+
+    All tasks must be over the same trials (the same ``n`` and ``T``).  ``buckets``:
+    default :func:`default_buckets`.  ``batched``: default True on CUDA, False on the CPU.
+
+    Returns, per task, ``(net, log, snapshots)``: the trained :class:`SeqNet` (on the
+    CPU), its :class:`TrainingLog` (loss per epoch; ``seconds`` is the training's wall
+    time, shared by the networks trained together) and ``{epoch: SeqNet}`` for the task's
+    ``checkpoints``.
+    """
+    if not tasks:
+        return []
+    n, T = _check_tasks(tasks)
+    if batched is None:
+        batched = str(device).startswith("cuda")
+    if buckets is None:
+        buckets = default_buckets(n)
+    # by the trials' longest length over the tasks (vel's T_i - 1 and stp's T_i order them alike)
+    Lk = np.stack([np.asarray(t.lengths) for t in tasks])
+    groups = length_buckets(Lk.max(0), buckets)
+    kernel = _train_batched if batched else _train_one_by_one
+    return kernel(tasks, groups, hidden, lr, schedule, device, progress, desc)
+
+
+def _init_net(task, hidden):
+    torch.manual_seed(task.seed)
+    net = SeqNet(np.shape(task.x)[2], task.n_out, hidden)
+    if task.init is not None:
+        net.load_state_dict(task.init.state_dict())
+    return net
+
+
+def _train_one_by_one(tasks, groups, hidden, lr, schedule, device, progress, desc):
+    from tqdm.auto import tqdm
+
+    results = []
+    for task in tasks:
+        t0 = time.perf_counter()
+        net = _init_net(task, hidden).to(device)
+        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        L = np.asarray(task.lengths)
+        x = torch.as_tensor(np.asarray(task.x), dtype=torch.float32)
+        y = torch.as_tensor(np.asarray(task.y), dtype=torch.float32)
+        data = []
+        for b in groups:
+            Tb = min(max(int(L[b].max()), 1), x.shape[1])
+            idx = torch.as_tensor(b)
+            mask = (torch.arange(Tb)[None, :] < torch.as_tensor(L[b])[:, None]).float()
+            scale = _loss_scale(task.kind, L) if schedule == "full" else _loss_scale(task.kind, L[b])
+            data.append((x[idx, :Tb].to(device), y[idx, :Tb].to(device), mask.to(device), scale))
+        losses, snaps = [], {}
+        bar = tqdm(range(task.epochs), desc=f"{desc} {task.key}", disable=not progress, leave=False, mininterval=0.5)
+        for epoch in bar:
+            total = 0.0
+            for step in _steps(schedule, epoch, len(data)):
+                opt.zero_grad()
+                for g in step:
+                    xb, yb, mb, scale = data[g]
+                    part = bucket_loss(net(xb), yb, mb, task.kind, scale)
+                    part.backward()
+                    total += float(part.detach()) / (len(data) if schedule == "buckets" else 1)
+                opt.step()
+            losses.append(total)
+            if epoch + 1 in task.checkpoints:
+                snaps[epoch + 1] = _copy_net(net, task, hidden)
+            bar.set_postfix(loss=f"{total:.4g}", refresh=False)
+        results.append((net.cpu(), TrainingLog(losses, time.perf_counter() - t0), snaps))
+    return results
+
+
+def _copy_net(net, task, hidden):
+    copy = _init_net(task, hidden)
+    copy.load_state_dict({k: v.detach().cpu().clone() for k, v in net.state_dict().items()})
+    return copy
+
+
+def _train_batched(tasks, groups, hidden, lr, schedule, device, progress, desc):
+    from tqdm.auto import tqdm
+
+    K, n, T = len(tasks), *np.shape(tasks[0].x)[:2]
+    n_in = max(np.shape(t.x)[2] for t in tasks)
+    n_out = max(t.n_out for t in tasks)
+    P = _stack([_init_net(t, hidden) for t in tasks], n_in, n_out, device)
+    X = torch.zeros(K, n, T, n_in)
+    for k, t in enumerate(tasks):
+        X[k, :, :, : np.shape(t.x)[2]] = torch.as_tensor(np.asarray(t.x), dtype=torch.float32)
+    Y = torch.tensor(np.stack([np.asarray(t.y, dtype=np.float32) for t in tasks]))
+    Lk = np.stack([np.asarray(t.lengths) for t in tasks])
+    kinds = [t.kind for t in tasks]
+    scales = [[(_loss_scale(t.kind, Lk[k]) if schedule == "full" else _loss_scale(t.kind, Lk[k, b]))
+               for b in groups] for k, t in enumerate(tasks)]
+    epochs = np.array([t.epochs for t in tasks])
+    opt = MaskedAdam(P, K, lr=lr)
+    losses = [[] for _ in tasks]
+    snapshots = [dict() for _ in tasks]
+    t0 = time.perf_counter()
+    cache_key, cache = None, None
+    bar = tqdm(range(int(epochs.max(initial=0))), desc=desc, disable=not progress, leave=False, mininterval=0.5)
+    for epoch in bar:
+        act = np.flatnonzero(epochs > epoch)
+        if cache_key != tuple(act):  # the batch changes only when networks finish
+            a = torch.as_tensor(act)
+            cache = []
+            for b in groups:
+                Tb = min(max(int(Lk[:, b].max()), 1), T)
+                mask = (torch.arange(Tb)[None, None, :] < torch.as_tensor(Lk[act][:, b])[:, :, None]).float()
+                cache.append((X[a][:, b, :Tb].to(device), Y[a][:, b, :Tb].to(device), mask.to(device)))
+            cache_key = tuple(act)
+        a_dev = torch.as_tensor(act, device=device)
+        total = np.zeros(len(act))
+        for step in _steps(schedule, epoch, len(cache)):
+            leaves = {k: p[a_dev].detach().requires_grad_() for k, p in P.items()}
+            for g in step:
+                xb, yb, mb = cache[g]
+                out = stacked_forward(leaves, xb)
+                parts = torch.stack([bucket_loss(out[j], yb[j], mb[j], kinds[i], scales[i][g])
+                                     for j, i in enumerate(act)])
+                parts.sum().backward()
+                total += parts.detach().cpu().numpy() / (len(cache) if schedule == "buckets" else 1)
+            opt.step(a_dev, {k: v.grad for k, v in leaves.items()})
+        for j, i in enumerate(act):
+            losses[i].append(float(total[j]))
+            if epoch + 1 in tasks[i].checkpoints:
+                snapshots[i][epoch + 1] = _unstack(P, i, np.shape(tasks[i].x)[2], tasks[i].n_out, hidden)
+        bar.set_postfix(loss=f"{float(total.sum()):.4g}", refresh=False)
+    seconds = time.perf_counter() - t0
+    return [(_unstack(P, k, np.shape(t.x)[2], t.n_out, hidden), TrainingLog(losses[k], seconds), snapshots[k])
+            for k, t in enumerate(tasks)]
+
+
+def train_network(net: SeqNet, x, y, lengths, kind: str, epochs: int, seed: int, lr: float = 0.01,
+                  desc: str = "", progress: bool = True, buckets: int | None = None,
+                  schedule: str = "full") -> TrainingLog:
+    """Train ``net`` in place on ``(x, y)`` (one task of :func:`train_networks`); returns its log.
+
+    x : (n, T, n_in); y : (n, T); lengths : (n,) valid steps of each trial for the loss.
+    """
+    task = NetworkTask("net", np.asarray(x), np.asarray(y), np.asarray(lengths), kind, net.out.out_features,
+                       epochs, seed, init=net)
+    trained, log, _ = train_networks([task], net.lstm.hidden_size, lr, schedule, buckets, progress=progress,
+                                     desc=desc or "lstm")[0]
+    net.load_state_dict(trained.state_dict())
+    return log
