@@ -278,3 +278,18 @@ def test_tuning_is_chosen_once_and_shared_by_the_seeds(bench_data, tmp_path):
     assert recs[0].extra["fitted_params"] == recs[1].extra["fitted_params"]
     assert recs[1].extra["tuning"]["cached"] and recs[0].extra["tuning"]["table"] == recs[1].extra["tuning"]["table"]
     assert recs[0].metrics != recs[1].metrics  # the seed still changes the fit
+
+
+def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data):
+    from pourbench.data import default_fold, load
+    from pourbench.eval import runnable_folds
+
+    ds = load(bench_data)
+    three, _ = runnable_folds(ds, "cup", 3)
+    assert three[0] == tuple(default_fold("cup", ds)) and len(set(three)) == 3
+    two_way, _ = runnable_folds(ds, "cup+material", 3)
+    cups, mats = {f[0] for f in two_way}, {f[1] for f in two_way}
+    assert len(cups) == 3 and len(mats) == min(3, len(set(ds.meta.material)))  # no element held out twice early
+    assert runnable_folds(ds, "cup", 3) == (three, [])  # deterministic
+    everything, _ = runnable_folds(ds, "cup", "all")
+    assert set(runnable_folds(ds, "cup", 99)[0]) == set(everything)

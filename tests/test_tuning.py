@@ -61,3 +61,21 @@ def test_the_job_records_what_was_chosen_and_refits_with_it(bench_dataset, tmp_p
     assert recs["fpca"].extra["fitted_params"] == {**t["chosen"], "n_basis": 20}  # the user's value kept
     assert all(np.isfinite(row["w1_ratio"]) for row in t["table"])
     assert recs["knn"].extra["tuning"]["searched"] is False  # nothing to search: no validation spent
+
+
+def test_select_checkpoint_scores_every_checkpoint_and_keeps_the_chosen_one(bench_dataset):
+    from pourbench.eval import inner_split, select_checkpoint, validation_scores
+
+    train, _ = split(bench_dataset, "cup+container+material", ("cup3", "ctn4", "beans"))
+    m = get_method("lstm", preset="smoke", epochs={"vel": 8, "stp": 4}, train_frc=False, max_trials=60,
+                   progress=False)
+    rec = select_checkpoint(m, train, "cup+container+material", seed=0)
+    assert [r["checkpoint"] for r in rec["table"]] == m.checkpoints_
+    best = choose([{k: (np.inf if r[k] is None else r[k]) for k in ("w1_ratio", "pour_error_pct")}
+                   for r in rec["table"]])
+    assert m.checkpoint_ == best and rec["chosen"] == m.checkpoints_[best]
+    assert m.n_train_trials_ == 60 and rec["n_inner_train"] < len(train)
+    # the kept model scores as the table says (the selection re-runs nothing behind the caller's back)
+    _, _, inner_test = inner_split(train, "cup+container+material")
+    again = validation_scores(m, None, inner_test, seed=0)
+    assert again["w1_ratio"] == pytest.approx(rec["table"][best]["w1_ratio"] or np.inf)

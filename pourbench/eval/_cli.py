@@ -12,7 +12,7 @@ from ._figures import make_figures
 from ._harness import run_benchmark
 from ._records import job_files, load_records
 from ._report import time_breakdown
-from ._runfile import ENVS, FOLD_MODES, UsageError, build_config
+from ._runfile import ENVS, UsageError, build_config
 
 
 def _csv(value):
@@ -107,13 +107,34 @@ def _cmd_compare(args):
     return 0 if c.reproduces else 1
 
 
+def _cmd_robustness(args):
+    from ._robustness import robustness_markdown, run_robustness
+
+    try:
+        seeds = [int(x) for x in _csv(args.lab_seeds)]
+    except ValueError:
+        raise UsageError(f"--lab-seeds: expected comma-separated whole numbers, got {args.lab_seeds!r}") from None
+    if len(seeds) < 2:
+        raise UsageError("--lab-seeds: at least two lab draws are needed to compare rankings")
+    cfg = build_config(methods=_csv(args.methods) if args.methods else None,
+                       splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
+                       tune=False if args.no_tune else None)
+    result = run_robustness(seeds, args.out, metric=args.metric, methods=cfg.methods, splits=cfg.splits,
+                            fold_mode=cfg.folds, seeds=cfg.seeds, preset=cfg.preset, jobs=args.jobs,
+                            progress=not args.quiet, tune=cfg.tune)
+    print(robustness_markdown(result))
+    print(f"-> {Path(args.out) / 'robustness.md'}")
+    return 0
+
+
 def add_eval_commands(sub) -> None:
     r = sub.add_parser("run", help="run the benchmark (resumes; see README)",
                        description="Run (or resume) the benchmark: every method x split x fold x seed.")
     r.add_argument("--methods", help="comma-separated method names or run-file variants (default: every built-in)")
     r.add_argument("--splits", help=f"comma-separated, from {', '.join(SPLITS)} (default: all seven)")
-    r.add_argument("--folds", choices=FOLD_MODES, default=None,
-                   help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice")
+    r.add_argument("--folds", default=None,
+                   help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice; "
+                        "K: K folds per split, the default one first, the others spread over the elements")
     r.add_argument("--seeds", type=int, default=None,
                    help="seeds of each stochastic method per (split, fold) (default: 3; deterministic methods: 1)")
     r.add_argument("--device", default=None, help="where the LSTMs train: cpu (default, the reference) or cuda")
@@ -146,6 +167,21 @@ def add_eval_commands(sub) -> None:
     f.add_argument("results", help="a results directory (the --out of a run)")
     f.add_argument("--out", default="paper_figs", help="where the figures go (default: paper_figs)")
     f.set_defaults(func=_cmd_figures)
+    rb = sub.add_parser("robustness", help="the same protocol on several lab draws: does the ranking hold?",
+                        description="Run the benchmark on synthetic labs drawn with each --lab-seeds seed (into "
+                                    "OUT/lab-<seed>, resumable) and report Kendall's tau between the draws' "
+                                    "rankings per split, and the orderings that hold on every draw.")
+    rb.add_argument("--lab-seeds", default="0,1", help="comma-separated lab seeds (default: 0,1)")
+    rb.add_argument("--methods", help="comma-separated methods (default: every built-in)")
+    rb.add_argument("--splits", help="comma-separated splits (default: all seven)")
+    rb.add_argument("--folds", default=None, help="default, all, or K (as for run)")
+    rb.add_argument("--seeds", type=int, default=None, help="seeds of each stochastic method (default: 3)")
+    rb.add_argument("--metric", default="w1_ratio", help="the metric the methods are ranked by (default: w1_ratio)")
+    rb.add_argument("--jobs", type=int, default=2)
+    rb.add_argument("--no-tune", action="store_true")
+    rb.add_argument("--quiet", action="store_true")
+    rb.add_argument("--out", default="results/robustness", help="output directory (default: results/robustness)")
+    rb.set_defaults(func=_cmd_robustness)
     c = sub.add_parser("compare", help="does a run reproduce another? per metric, the largest difference")
     c.add_argument("run", help="the results directory to check")
     c.add_argument("reference", help="the results directory to compare with (e.g. results/default)")

@@ -11,6 +11,7 @@ import pandas as pd
 
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
+from ._stats import plot_critical_difference, rank_test
 from ._records import JobRecord
 
 SPLIT_TITLES = {
@@ -185,5 +186,13 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     _save(fig, p)
     plt.close(fig)
     written.append(p)
+    # critical-difference diagrams over the (split, fold) blocks (docs: pourbench.eval._stats)
+    for metric in ("w1_ratio", "pour_error_pct"):
+        res = rank_test(records, metric)
+        if len(res["avg_rank"]) >= 2:
+            p = out_dir / f"cd_{metric}.png"
+            p.parent.mkdir(parents=True, exist_ok=True)
+            plot_critical_difference(res, p, metric)
+            written.append(p)
     atomic_write_text(out_dir / DIGEST_FILE, records_digest(records) + "\n")
     return written

@@ -297,22 +297,45 @@ class RunReport:
         return not self.failed
 
 
-def runnable_folds(dataset: PourDataset, split_name: str, fold_mode: str) -> tuple[list[tuple], list[str]]:
+def spread_folds(candidates: list[tuple], first: tuple, k: int) -> list[tuple]:
+    """``k`` of ``candidates``, ``first`` first, then each time the fold that holds out the
+    most elements not held out yet (ties: sorted order): deterministic, spread over the
+    elements."""
+    pool = sorted(candidates)
+    chosen = [first] if first in pool else []
+    pool = [f for f in pool if f not in chosen]
+    while pool and len(chosen) < k:
+        seen = [set(f[i] for f in chosen) for i in range(len(pool[0]))]
+        # max keeps the first of equal scores: the earliest in sorted order
+        best = max(pool, key=lambda f: sum(v not in seen[i] for i, v in enumerate(f)))
+        chosen.append(best)
+        pool.remove(best)
+    return chosen[:k]
+
+
+def runnable_folds(dataset: PourDataset, split_name: str, fold_mode) -> tuple[list[tuple], list[str]]:
     """The folds of ``split_name`` to run, and a note for each one skipped.
 
-    ``fold_mode`` is ``"default"`` (the paper's held-out elements) or ``"all"``; a fold
-    whose test set would hold fewer than :data:`MIN_TEST_TRIALS` trials, or that leaves
-    no training trial, is skipped.
+    ``fold_mode`` is ``"default"`` (the paper's held-out elements), ``"all"``, or a number
+    K: K folds spread over the elements (:func:`spread_folds`, the default fold first).  A
+    fold whose test set would hold fewer than :data:`MIN_TEST_TRIALS` trials, or that
+    leaves no training trial, is skipped.
     """
-    candidates = [default_fold(split_name, dataset)] if fold_mode == "default" else folds(split_name, dataset)
+    if fold_mode == "default":
+        candidates = [default_fold(split_name, dataset)]
+    else:
+        candidates = folds(split_name, dataset)
     kept, notes = [], []
     for fold in candidates:
         try:
             split(dataset, split_name, fold, min_test=MIN_TEST_TRIALS)
         except PourDataError as exc:
-            notes.append(f"skipped {split_name} fold {'+'.join(fold)}: {exc.args[0].split(': ', 1)[-1]}")
+            if fold_mode in ("default", "all"):
+                notes.append(f"skipped {split_name} fold {'+'.join(fold)}: {exc.args[0].split(': ', 1)[-1]}")
             continue
         kept.append(tuple(fold))
+    if fold_mode not in ("default", "all"):
+        kept = spread_folds(kept, tuple(default_fold(split_name, dataset)), int(fold_mode))
     return kept, notes
 
 

@@ -13,6 +13,7 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
+from ._stats import PER_TRIAL, cell_intervals, significance_markdown
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
@@ -66,15 +67,18 @@ def per_seed_tables(df: pd.DataFrame, splits: list) -> list[str]:
     return lines
 
 
-def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
-    """``report.md``: one table per metric (methods x splits), then the failed jobs."""
+def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[JobRecord] | None = None) -> str:
+    """``report.md``: one table per metric (methods x splits), the per-seed tables, the
+    significance section (with ``records``), then the failed jobs."""
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
                      f"environment {df.env.iloc[0]}")
         # no wall time here: a resumed run would overwrite it with its own, and the
         # report must depend on the results alone (the command prints the time)
-        lines += ["", "Cells: one value per job; `mean ± 95% CI` over folds and seeds where there are several.",
+        lines += ["", "Cells: one value per job; `mean ± 95% CI` (t) over folds and seeds where there are several; "
+                  "for the per-trial metrics (pour_error_pct, paired_dtw) `value [low, high]`, a 95% bootstrap "
+                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds).",
                   "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
                   "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
                   "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
@@ -87,16 +91,23 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord]) -> str:
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]
+            boot = cell_intervals(records, metric) if records and metric in PER_TRIAL else None
             lines += [f"## {metric} ({sub.unit.iloc[0] if len(sub) else ''})", "",
                       "| method | " + " | ".join(splits) + " |", "|---" * (len(splits) + 1) + "|"]
             for m in methods:
                 cells = []
                 for sp in splits:
                     v = sub[(sub.method == m) & (sub.split == sp)].value
-                    cells.append(_cell(v) if len(v) else "—")
+                    if boot is not None and (m, sp) in boot:
+                        est, lo, hi = boot[m, sp]
+                        cells.append(f"{est:.3g} [{lo:.3g}, {hi:.3g}]")
+                    else:
+                        cells.append(_cell(v) if len(v) else "—")
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
         lines += per_seed_tables(df, splits)
+        if records:
+            lines += significance_markdown(records)
     if failed:
         lines += ["## failed jobs", ""]
         for r in failed:
@@ -111,7 +122,7 @@ def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike]) -> l
     df = summary_frame(ok)
     out_dir = Path(out_dir)
     atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
-    atomic_write_text(out_dir / "report.md", report_markdown(df, failed))
+    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, ok))
     return ok
 
 

@@ -9,7 +9,7 @@ and what is accepted.  The run file used is written into the results directory
 Run file::
 
     splits = ["cup", "material"]      # default: all seven
-    folds = "default"                 # or "all"
+    folds = "default"                 # or "all", or K (K folds spread over the elements)
     seeds = 3                         # of each stochastic method (deterministic ones: 1)
     preset = "default"                # the LSTM's training preset
     device = "cpu"                    # where the LSTMs train ("cuda": a GPU)
@@ -197,7 +197,11 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
             setattr(cfg, key, list(value) if key == "splits" else value)
     for sp in cfg.splits:
         _check_choice("split", sp, SPLITS)
-    _check_choice("fold mode", cfg.folds, FOLD_MODES)
+    if isinstance(cfg.folds, str) and cfg.folds.isdigit():
+        cfg.folds = int(cfg.folds)
+    if isinstance(cfg.folds, bool) or not (cfg.folds in FOLD_MODES or (isinstance(cfg.folds, int) and cfg.folds >= 1)):
+        raise UsageError(f"unknown fold mode {cfg.folds!r}; accepted: default, all, or a number K >= 1 (K folds "
+                         "spread over the elements)")
     _check_choice("environment", cfg.env, ENVS)
     if not isinstance(cfg.seeds, int) or isinstance(cfg.seeds, bool) or cfg.seeds < 1:
         raise UsageError(f"seeds must be a whole number >= 1, got {cfg.seeds!r}")

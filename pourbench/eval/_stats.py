@@ -1,0 +1,225 @@
+"""Which differences between methods are real: intervals, paired tests, ranks (from job records).
+
+Everything here is computed from the job records alone (the per-trial values every job
+stores), so it can be redrawn for any results directory without rerunning a job.
+
+* **Cell intervals** (:func:`cell_intervals`): for the per-trial metrics (median
+  absolute pour error, median paired DTW), a bootstrap over the test trials of the
+  (split, fold): the same resampled trials for every seed (and every method), the
+  statistic averaged over seeds, 2,000 resamples, percentile 95 % interval.  A trial
+  drawn twice counts twice; these statistics have no pairs, so no zero-distance pair
+  can arise.  (The set-level W1-ratio needs the DTW matrices, which the records do not
+  keep: its interval over seeds is the report's `mean ± CI`.)
+* **Paired tests per split** (:func:`paired_tests`): for every pair of methods, the
+  Wilcoxon signed-rank test on the per-trial values (each trial's mean over seeds),
+  Holm's correction over the pairs of the split.
+* **Ranks over splits** (:func:`rank_test`): each block is a (split, fold); a method's
+  value in a block is its mean over seeds; ranks within blocks (1 = best), average
+  ranks, the Friedman test and the Nemenyi critical difference (Demšar 2006).  The
+  blocks are not independent samples: the splits share trials (a trial is in the test
+  set of several splits) and the training sets overlap, so the Friedman p-value is
+  optimistic; read it as a summary, and the per-split paired tests as the evidence.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import defaultdict
+
+import numpy as np
+from scipy import stats
+
+from ..data import SPLITS
+from ._records import JobRecord
+
+PER_TRIAL = {"pour_error_pct": "pour_error_pct", "paired_dtw": "paired_dtw"}
+N_BOOT = 2000
+ALPHA = 0.05
+# Studentised range / sqrt(2) at alpha 0.05 for k = 2..10 methods (Demšar 2006, table 5)
+NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.031, 9: 3.102, 10: 3.164,
+               11: 3.219, 12: 3.268}
+
+
+def _per_trial(rec: JobRecord, metric: str) -> np.ndarray:
+    v = np.abs(np.asarray(rec.per_trial[PER_TRIAL[metric]], float))
+    return v
+
+
+def _grouped(records):
+    """(method, split, fold) -> {seed: record}."""
+    out = defaultdict(dict)
+    for r in records:
+        out[r.method, r.split, r.fold_name][r.seed] = r
+    return out
+
+
+def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, seed: int = 0) -> dict:
+    """``(method, split) -> (estimate, low, high)`` of the median of ``metric`` per trial
+    (see the module docstring); folds of a split are pooled by averaging their bootstraps."""
+    groups = _grouped(records)
+    by_cell = defaultdict(list)
+    for (m, sp, fold), seeds in groups.items():
+        mats = np.array([_per_trial(r, metric) for _, r in sorted(seeds.items())])  # (n_seeds, n_trials)
+        rng = np.random.default_rng([seed, SPLITS.index(sp) if sp in SPLITS else 99, len(fold)])
+        n = mats.shape[1]
+        idx = rng.integers(0, n, size=(n_boot, n))
+        boot = np.median(mats[:, idx], axis=2).mean(0)  # (n_boot,)
+        by_cell[m, sp].append((float(np.median(mats, axis=1).mean()), boot))
+    out = {}
+    for key, parts in by_cell.items():
+        est = float(np.mean([p[0] for p in parts]))
+        boot = np.mean([p[1] for p in parts], axis=0)
+        lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
+        out[key] = (est, float(lo), float(hi))
+    return out
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjusted p-values (same order as given)."""
+    p = np.asarray(p_values, float)
+    order = np.argsort(p)
+    m = p.size
+    adj = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, (m - rank) * p[i])
+        adj[i] = min(1.0, running)
+    return adj
+
+
+def paired_tests(records: list[JobRecord], metric: str) -> list[dict]:
+    """Per split and pair of methods: Wilcoxon signed-rank on per-trial values, Holm-adjusted
+    within the split.  Rows: split, a, b, median difference (a - b), p, p_holm, significant."""
+    groups = _grouped(records)
+    per = defaultdict(dict)  # split -> method -> (trial ids, values)
+    for (m, sp, fold), seeds in groups.items():
+        recs = [r for _, r in sorted(seeds.items())]
+        vals = np.mean([_per_trial(r, metric) for r in recs], axis=0)
+        ids = [f"{fold}/{t}" for t in recs[0].per_trial["trial_id"]]
+        prev = per[sp].get(m, ([], []))
+        per[sp][m] = (prev[0] + ids, list(prev[1]) + list(vals))
+    rows = []
+    for sp in [s for s in SPLITS if s in per]:
+        methods = sorted(per[sp])
+        block = []
+        for a, b in itertools.combinations(methods, 2):
+            ia, va = per[sp][a]
+            ib, vb = per[sp][b]
+            common = sorted(set(ia) & set(ib))
+            xa = np.array([va[ia.index(t)] for t in common])
+            xb = np.array([vb[ib.index(t)] for t in common])
+            d = xa - xb
+            if np.allclose(d, 0):
+                p = 1.0
+            else:
+                p = float(stats.wilcoxon(xa, xb, zero_method="zsplit").pvalue)
+            block.append({"split": sp, "a": a, "b": b, "n": len(common), "median_diff": float(np.median(d)),
+                          "p": p})
+        for row, adj in zip(block, holm([r["p"] for r in block]) if block else []):
+            row["p_holm"] = float(adj)
+            row["significant"] = bool(adj < ALPHA)
+        rows += block
+    return rows
+
+
+def rank_test(records: list[JobRecord], metric: str, lower_is_better: bool = True) -> dict:
+    """Average ranks over (split, fold) blocks, Friedman test, Nemenyi critical difference.
+
+    Only methods present in every block take part.  Returns ``methods``, ``avg_rank``
+    (same order), ``n_blocks``, ``friedman_p``, ``cd`` and ``cliques`` (groups of methods
+    whose average ranks differ by less than ``cd``).
+    """
+    vals = defaultdict(dict)
+    for r in records:
+        vals[r.split, r.fold_name].setdefault(r.method, []).append(r.metrics[metric])
+    blocks = sorted(vals)
+    methods = sorted(set.intersection(*(set(vals[b]) for b in blocks))) if blocks else []
+    if len(methods) < 2 or len(blocks) < 2:
+        return {"methods": methods, "avg_rank": [], "n_blocks": len(blocks), "friedman_p": float("nan"),
+                "cd": float("nan"), "cliques": []}
+    X = np.array([[np.mean(vals[b][m]) for m in methods] for b in blocks])
+    ranks = stats.rankdata(X if lower_is_better else -X, axis=1)
+    avg = ranks.mean(0)
+    k, n = len(methods), len(blocks)
+    try:
+        p = float(stats.friedmanchisquare(*X.T).pvalue) if k >= 3 else float("nan")
+    except ValueError:
+        p = float("nan")
+    q = NEMENYI_Q05.get(k)
+    cd = float(q * np.sqrt(k * (k + 1) / (6 * n))) if q else float("nan")
+    order = np.argsort(avg)
+    cliques = []
+    for i in range(k):
+        members = [methods[j] for j in order if avg[order[i]] <= avg[j] < avg[order[i]] + cd]
+        if len(members) > 1 and not any(set(members) <= set(c) for c in cliques):
+            cliques.append(members)
+    return {"methods": methods, "avg_rank": avg.tolist(), "n_blocks": n, "friedman_p": p, "cd": cd,
+            "cliques": cliques}
+
+
+def plot_critical_difference(result: dict, path, title: str) -> None:
+    """A critical-difference diagram (average ranks on an axis, cliques as bars)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._utils import atomic_path
+
+    methods, avg, cd = result["methods"], np.asarray(result["avg_rank"]), result["cd"]
+    k = len(methods)
+    order = np.argsort(avg)
+    fig, ax = plt.subplots(figsize=(8, 1.2 + 0.28 * k))
+    ax.set_xlim(1, k)
+    ax.set_ylim(0, k + 2)
+    ax.invert_xaxis()
+    ax.set_yticks([])
+    ax.spines[["left", "right", "bottom"]].set_visible(False)
+    ax.xaxis.set_ticks_position("top")
+    for pos, i in enumerate(order):
+        y = k - pos
+        ax.plot([avg[i], avg[i]], [k + 1, y], color="0.4", lw=0.8)
+        ax.text(avg[i], y, f" {methods[i]} ({avg[i]:.2f})", va="center", ha="right", fontsize=8)
+    for j, clique in enumerate(result["cliques"]):
+        r = [avg[methods.index(m)] for m in clique]
+        ax.plot([min(r), max(r)], [k + 1.4 + 0.25 * j] * 2, color="k", lw=3)
+    if np.isfinite(cd):
+        ax.plot([k, k - cd], [0.4, 0.4], color="tab:red", lw=2)
+        ax.text(k - cd / 2, 0.55, f"CD = {cd:.2f}", ha="center", fontsize=8, color="tab:red")
+    ax.set_title(f"{title}: average rank over {result['n_blocks']} (split, fold) blocks, Friedman p = "
+                 f"{result['friedman_p']:.2g}", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def significance_markdown(records: list[JobRecord]) -> list[str]:
+    """The report's significance section (lines of Markdown)."""
+    lines = ["## significance", "",
+             "Average ranks over the (split, fold) blocks (1 = best; a method's value in a block is its mean "
+             "over seeds), Friedman test and Nemenyi critical difference at alpha 0.05 (Demšar 2006).  The "
+             "blocks share test trials and training sets, so the Friedman p-value is optimistic; the per-split "
+             "paired tests below are the evidence.", ""]
+    for metric in ("w1_ratio", "pour_error_pct"):
+        res = rank_test(records, metric)
+        if not res["avg_rank"]:
+            continue
+        ranked = sorted(zip(res["avg_rank"], res["methods"]))
+        lines.append(f"- **{metric}**: " + ", ".join(f"{m} {r:.2f}" for r, m in ranked)
+                     + f"; Friedman p = {res['friedman_p']:.2g}, CD = {res['cd']:.2f}; not resolved "
+                       f"(within CD): " + ("; ".join("{" + ", ".join(c) + "}" for c in res["cliques"]) or "none"))
+    lines += ["", "Per split, Wilcoxon signed-rank on per-trial values (mean over seeds), Holm-adjusted over the "
+              "pairs of the split: the pairs whose difference is significant (alpha 0.05), better one first.", ""]
+    for metric in ("pour_error_pct", "paired_dtw"):
+        rows = paired_tests(records, metric)
+        lines += [f"### {metric}", "", "| split | significant pairs (better < worse) | unresolved pairs |",
+                  "|---|---|---|"]
+        for sp in [s for s in SPLITS if any(r["split"] == s for r in rows)]:
+            sig = [r for r in rows if r["split"] == sp and r["significant"]]
+            txt = ", ".join(f"{r['a']} < {r['b']}" if r["median_diff"] < 0 else f"{r['b']} < {r['a']}"
+                            for r in sig)
+            n_un = sum(1 for r in rows if r["split"] == sp and not r["significant"])
+            lines.append(f"| {sp} | {txt or '—'} | {n_un} |")
+        lines.append("")
+    return lines

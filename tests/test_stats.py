@@ -1,0 +1,89 @@
+"""Intervals, paired tests and ranks of pourbench.eval._stats, against known answers."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from pourbench.data import SPLITS
+from pourbench.eval import JobRecord, cell_intervals, holm, paired_tests, rank_test, significance_markdown
+
+
+def _rec(method, split, seed, pour, dtw, w1):
+    n = len(pour)
+    return JobRecord(key=f"{method}{split}{seed}", status="ok", method=method, split=split, fold=["f"], seed=seed,
+                     env="physics", preset="default",
+                     metrics={"w1_ratio": w1, "pour_error_pct": float(np.median(pour))},
+                     per_trial={"trial_id": [f"t{i}" for i in range(n)], "pour_error_pct": list(pour),
+                                "paired_dtw": list(dtw)})
+
+
+def test_holm_known_answer():
+    np.testing.assert_allclose(holm([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06])
+    np.testing.assert_allclose(holm([0.5, 0.9]), [1.0, 1.0])
+
+
+def test_paired_test_finds_a_consistent_difference_and_not_a_null_one():
+    rng = np.random.default_rng(0)
+    base = rng.uniform(5, 20, 40)
+    recs = [_rec("good", "cup", 0, base - 2 + rng.normal(0, 0.3, 40), base, 0.1),
+            _rec("bad", "cup", 0, base, base, 0.2),
+            _rec("same", "cup", 0, base, base, 0.2)]
+    rows = {(r["a"], r["b"]): r for r in paired_tests(recs, "pour_error_pct")}
+    assert rows["bad", "good"]["significant"] and rows["bad", "good"]["median_diff"] > 0
+    assert rows["bad", "same"]["p"] == 1.0 and not rows["bad", "same"]["significant"]
+    raw = stats.wilcoxon(base, recs[0].per_trial["pour_error_pct"], zero_method="zsplit").pvalue
+    assert rows["bad", "good"]["p"] == pytest.approx(raw)
+    assert rows["bad", "good"]["p_holm"] == pytest.approx(min(1, 3 * raw))
+
+
+def test_ranks_friedman_and_critical_difference():
+    recs = []
+    for i, sp in enumerate(SPLITS):
+        for m, w1 in (("a", 0.1), ("b", 0.2 + 0.01 * i), ("c", 0.3)):
+            recs.append(_rec(m, sp, 0, [1.0, 2.0], [1.0, 1.0], w1))
+    res = rank_test(recs, "w1_ratio")
+    assert res["methods"] == ["a", "b", "c"] and res["avg_rank"] == [1.0, 2.0, 3.0]
+    assert res["cd"] == pytest.approx(2.343 * np.sqrt(3 * 4 / (6 * 7)))
+    assert res["friedman_p"] == pytest.approx(stats.friedmanchisquare([0.1] * 7, [0.2 + 0.01 * i for i in range(7)],
+                                                                      [0.3] * 7).pvalue)
+    # b is within CD of both neighbours: two unresolved groups
+    assert res["cliques"] == [["a", "b"], ["b", "c"]]
+
+
+def test_seeds_are_averaged_before_ranking_and_testing():
+    recs = [_rec("a", "cup", s, [1.0 + s, 2.0], [1.0, 1.0], 0.1 + s) for s in range(3)]
+    recs += [_rec("b", "cup", 0, [5.0, 5.0], [1.0, 1.0], 0.5), _rec("a", "material", 0, [1, 1], [1, 1], 0.1),
+             _rec("b", "material", 0, [2, 2], [1, 1], 0.2)]
+    res = rank_test(recs, "w1_ratio")
+    assert res["avg_rank"] == [1.5, 1.5]  # a's mean W1 on cup is 1.1 > b's 0.5
+
+
+def test_bootstrap_interval_brackets_the_estimate_and_collapses_on_constant_data():
+    rng = np.random.default_rng(1)
+    recs = [_rec("a", "cup", s, rng.uniform(0, 30, 50), rng.uniform(0, 1, 50), 0.1) for s in range(3)]
+    recs.append(_rec("c", "cup", 0, [4.0] * 50, [1.0] * 50, 0.1))
+    ci = cell_intervals(recs, "pour_error_pct")
+    est, lo, hi = ci["a", "cup"]
+    assert lo < est < hi and hi - lo < 15
+    assert ci["c", "cup"] == (4.0, 4.0, 4.0)
+    assert ci == cell_intervals(recs, "pour_error_pct")  # deterministic
+
+
+def test_significance_section_names_only_significant_pairs():
+    rng = np.random.default_rng(0)
+    base = rng.uniform(5, 20, 40)
+    recs = [_rec("good", "cup", 0, base - 3, base, 0.1), _rec("bad", "cup", 0, base, base, 0.2),
+            _rec("good", "material", 0, base - 3, base, 0.1), _rec("bad", "material", 0, base, base, 0.2)]
+    text = "\n".join(significance_markdown(recs))
+    assert "| cup | good < bad | 0 |" in text
+
+
+def test_rank_agreement_known_taus_and_the_orderings_that_hold():
+    from pourbench.eval import rank_agreement
+
+    draw0 = [_rec(m, "cup", 0, [1], [1], w) for m, w in (("a", 0.1), ("b", 0.2), ("c", 0.3))]
+    draw1 = [_rec(m, "cup", 0, [1], [1], w) for m, w in (("a", 0.1), ("b", 0.4), ("c", 0.3))]
+    res = rank_agreement({0: draw0, 1: draw1})
+    assert res["per_split"]["cup"]["taus"]["0-1"] == pytest.approx(1 / 3)
+    assert res["median_tau"] == pytest.approx(1 / 3)
+    assert set(res["holds"]["cup"]) == {("a", "b"), ("a", "c")}  # b vs c flips between draws
