@@ -87,3 +87,20 @@ def test_rank_agreement_known_taus_and_the_orderings_that_hold():
     assert res["per_split"]["cup"]["taus"]["0-1"] == pytest.approx(1 / 3)
     assert res["median_tau"] == pytest.approx(1 / 3)
     assert set(res["holds"]["cup"]) == {("a", "b"), ("a", "c")}  # b vs c flips between draws
+
+
+def test_w1_bootstrap_brackets_the_score_and_ignores_duplicate_pairs():
+    from pourbench.eval import bootstrap_w1_ratio, matrix_scores
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(30, 1))
+    D = np.abs(x - x.T)
+    G = np.abs(x + 1.5 - x.T)
+    w1 = matrix_scores(D, G)[0]["w1_ratio"]
+    lo, hi = bootstrap_w1_ratio(D, G, n_boot=300)
+    assert lo < w1 < hi
+    # replaying the demonstrations: the interval covers the point estimate; a bootstrap that
+    # let a trial drawn twice add a zero-distance pair to h1 would be biased below it
+    w1_self = matrix_scores(D, D)[0]["w1_ratio"]
+    lo0, hi0 = bootstrap_w1_ratio(D, D, n_boot=300)
+    assert lo0 <= w1_self <= hi0 and hi0 < lo

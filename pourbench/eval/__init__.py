@@ -21,7 +21,7 @@ from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records,
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
 from ._robustness import rank_agreement, robustness_markdown, run_robustness
 from ._stats import cell_intervals, holm, paired_tests, plot_critical_difference, rank_test, significance_markdown
-from ._scores import N_BINS, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
+from ._scores import N_BINS, bootstrap_w1_ratio, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
 from ._compare import TOLERANCES, Comparison, compare_results
 from ._runfile import RunConfig, UsageError, build_config, parse_value, read_run_file
 from ._tuning import (SEARCH_SPACES, TUNING_BUDGET, TUNING_SEED, candidates, choose, inner_fold, inner_split,
@@ -32,6 +32,7 @@ __all__ = [
     "dtw", "dtw_matrix", "dtw_pairs",
     # scores and outcome metrics
     "h1_distances", "common_edges", "histogram", "histogram_scores", "matrix_scores", "N_BINS",
+    "bootstrap_w1_ratio",
     "outcome", "ending", "out_of_range", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
     # the harness
     "run_benchmark", "plan_jobs", "longest_first", "run_job", "runnable_folds", "demo_dtw_matrix", "JobSpec",

@@ -34,7 +34,7 @@ from ._figures import figures_up_to_date, make_figures
 from ._outcome import out_of_range, outcome
 from ._records import UNITS, JobRecord, read_job, write_job
 from ._report import write_outputs
-from ._scores import histogram, matrix_scores
+from ._scores import bootstrap_w1_ratio, histogram, matrix_scores
 from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, select_checkpoint, tune
 
 DEFAULT_METHODS = ("lstm", "lstm-robust", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean")
@@ -245,6 +245,7 @@ def _run_job(spec: JobSpec) -> dict:
         t0 = time.perf_counter()
         D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
         scores, h1, edges = matrix_scores(D_test, D2)
+        w1_interval = bootstrap_w1_ratio(D_test, D2, seed=spec.seed)
         paired = np.diag(D2)
         scoring_s = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -270,6 +271,7 @@ def _run_job(spec: JobSpec) -> dict:
                            "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
         record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
                         "tuning": tuning, "device": params.get("device", "cpu"),
+                        "intervals": {"w1_ratio": list(w1_interval)},
                         "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train)}
         record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
                          "outcome_s": outcome_s}

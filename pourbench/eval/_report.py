@@ -13,7 +13,7 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
-from ._stats import PER_TRIAL, cell_intervals, significance_markdown
+from ._stats import PER_TRIAL, cell_intervals, significance_markdown, w1_intervals
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
@@ -78,7 +78,9 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         # report must depend on the results alone (the command prints the time)
         lines += ["", "Cells: one value per job; `mean ± 95% CI` (t) over folds and seeds where there are several; "
                   "for the per-trial metrics (pour_error_pct, paired_dtw) `value [low, high]`, a 95% bootstrap "
-                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds).",
+                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds); "
+                  "w1_ratio `value [low, high]` where the jobs recorded their bootstrap (pairs resampled "
+                  "consistently; bounds averaged over seeds).",
                   "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
                   "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
                   "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
@@ -91,7 +93,11 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]
-            boot = cell_intervals(records, metric) if records and metric in PER_TRIAL else None
+            boot = None
+            if records and metric in PER_TRIAL:
+                boot = cell_intervals(records, metric)
+            elif records and metric == "w1_ratio":
+                boot = w1_intervals(records) or None
             lines += [f"## {metric} ({sub.unit.iloc[0] if len(sub) else ''})", "",
                       "| method | " + " | ".join(splits) + " |", "|---" * (len(splits) + 1) + "|"]
             for m in methods:

@@ -8,8 +8,10 @@ stores), so it can be redrawn for any results directory without rerunning a job.
   (split, fold): the same resampled trials for every seed (and every method), the
   statistic averaged over seeds, 2,000 resamples, percentile 95 % interval.  A trial
   drawn twice counts twice; these statistics have no pairs, so no zero-distance pair
-  can arise.  (The set-level W1-ratio needs the DTW matrices, which the records do not
-  keep: its interval over seeds is the report's `mean ± CI`.)
+  can arise.  The set-level W1-ratio's bootstrap needs the DTW matrices, so each job
+  computes it (:func:`~pourbench.eval._scores.bootstrap_w1_ratio`, pairs resampled
+  consistently) and records it in ``extra["intervals"]``; :func:`w1_intervals` averages
+  the bounds over a cell's seeds and folds.
 * **Paired tests per split** (:func:`paired_tests`): for every pair of methods, the
   Wilcoxon signed-rank test on the per-trial values (each trial's mean over seeds),
   Holm's correction over the pairs of the split.
@@ -71,6 +73,22 @@ def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, 
         boot = np.mean([p[1] for p in parts], axis=0)
         lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
         out[key] = (est, float(lo), float(hi))
+    return out
+
+
+def w1_intervals(records: list[JobRecord]) -> dict:
+    """``(method, split) -> (mean W1-ratio, low, high)`` from the jobs' bootstrap intervals
+    (bounds averaged over seeds and folds); cells with a record without one are left out."""
+    acc = defaultdict(list)
+    for r in records:
+        iv = (r.extra or {}).get("intervals", {}).get("w1_ratio")
+        acc[r.method, r.split].append((r.metrics["w1_ratio"], *(iv if iv else (None, None))))
+    out = {}
+    for key, rows in acc.items():
+        if any(lo is None for _, lo, _ in rows):
+            continue
+        arr = np.array(rows, float)
+        out[key] = tuple(float(v) for v in arr.mean(0))
     return out
 
 
