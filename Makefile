@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results test lint bench figures clean
+.PHONY: setup run results test lint bench figures diagnosis clean
 
 # TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
 # that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
@@ -43,6 +43,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# why the paper's LSTM fails in closed loop and what lstm-robust changes: results/lstm/
+diagnosis: $(STAMP)
+	$(BIN)/python benchmarks/diagnose_lstm.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -34,7 +34,11 @@ def _exit_code(argv) -> int:
     (["run", "--methods", "dmp", "--set", "fpca.n_components=3"], "'fpca' is not among the methods"),
     (["run", "--seeds", "0"], "seeds must be a whole number >= 1"),
     (["run", "--jobs", "0"], "--jobs must be >= 1"),
-    (["run", "--folds", "some"], "invalid choice: 'some'"),
+    (["run", "--folds", "some"], "unknown fold mode 'some'; accepted: default, all, or a number K >= 1"),
+    (["run", "--folds", "0"], "unknown fold mode 0"),
+    (["run", "--device", "tpu"], "unknown device 'tpu'; accepted: cpu, cuda"),
+    (["robustness", "--lab-seeds", "1"], "at least two lab draws"),
+    (["robustness", "--lab-seeds", "1,x"], "--lab-seeds: expected comma-separated whole numbers"),
     (["figures", "no/such/dir"], "no such results directory"),
     (["compare", "no/such/a", "no/such/b"], "no such results directory"),
 ])
