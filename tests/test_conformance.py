@@ -15,7 +15,7 @@ from pourbench_example import TrapezoidGenerator  # noqa: E402
 
 GENERATORS = [
     get_method("lstm", preset="smoke", train_frc=False, progress=False),
-    get_method("lstm-robust", preset="smoke", epochs={"vel": 20, "stp": 10, "frc": 10}, dagger_epochs=5,
+    get_method("lstm-robust", preset="smoke", epochs={"vel": 40, "stp": 20, "frc": 20}, dagger_epochs=10,
                iterations=1, train_frc=False, progress=False),
     get_method("force-servo"), get_method("dmp"), get_method("gmr", n_components=5),
     get_method("gmr-ds", n_components=5), get_method("fpca"), get_method("promp", n_basis=10), get_method("knn"),
