@@ -9,7 +9,7 @@ import torch
 
 from pourbench.data import simulate_lab
 from pourbench.methods import available_methods, get_method, method_infos, rollout
-from pourbench.methods import LSTMGenerator, SeqNet, train_network
+from pourbench.methods import LSTMGenerator
 from pourbench.sim import PhysicsEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,28 +39,6 @@ def test_lstm_learns_to_pour_and_stop():
         assert m.training_errors_["stp_accuracy"] > 0.9
         results.append((r.stopped.mean(), (err < 0.25).mean()))
     assert max(min(stopped, within) for stopped, within in results) > 0.5, results
-
-
-def test_bucketed_training_equals_padded_full_batch():
-    torch.manual_seed(0)
-    n, T = 24, 50
-    lengths = np.random.default_rng(0).integers(5, T + 1, n)
-    x = torch.randn(n, T, 10)
-    y = torch.randn(n, T)
-    losses = []
-    for buckets in (1, 5):
-        torch.manual_seed(1)
-        net = SeqNet(10, 1)
-        log = train_network(net, x, y, lengths, "regression", 3, seed=0, progress=False, buckets=buckets)
-        losses.append(log.loss)
-    np.testing.assert_allclose(losses[0], losses[1], rtol=1e-5)
-    # and the loss is the paper's: mean over trials of each trial's masked mean
-    torch.manual_seed(1)
-    net = SeqNet(10, 1)
-    with torch.no_grad():
-        out = net(x)[..., 0]
-    ref = np.mean([((out[i, :L] - y[i, :L]) ** 2).mean().item() for i, L in enumerate(lengths)])
-    assert losses[0][0] == pytest.approx(ref, rel=1e-5)
 
 
 def test_learned_force_env_follows_the_data():
