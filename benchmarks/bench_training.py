@@ -20,24 +20,18 @@ are not part of it (they are timed by the harness, per job).
 import argparse
 import time
 
-import numpy as np
 import torch
 
 from pourbench.data import default_fold, split, synthetic_dataset
-from pourbench.methods import (PRESETS, ForceModel, LSTMGenerator, NetworkTask, SequenceScaling, network_seeds,
-                               train_networks)
+from pourbench.methods import PRESETS, ForceModel, LSTMGenerator, SequenceScaling, train_networks
 
 
 def tasks_for(seed, train, fraction):
-    """The three networks of one seed, as :class:`LSTMGenerator` trains them."""
-    sc = SequenceScaling.from_dataset(train)
-    x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = LSTMGenerator().training_targets(train, sc)
+    """The three networks of one seed, exactly as :class:`LSTMGenerator` trains them."""
     ep = {k: max(1, round(v * fraction)) for k, v in PRESETS["default"].items()}
-    seeds = network_seeds(seed)
-    frc = ForceModel(epochs={"frc": ep["frc"]}, progress=False).task(train, seed, sc)
-    return [NetworkTask("vel", x_vel.astype(np.float32), y_vel, L_vel, "regression", 1, ep["vel"], seeds["vel"]),
-            NetworkTask("stp", x_stp.astype(np.float32), y_stp, L_stp, "classification", 2, ep["stp"], seeds["stp"]),
-            frc]
+    sc = SequenceScaling.from_dataset(train)
+    vel, stp = LSTMGenerator(epochs=ep).training_tasks(train, seed, sc)
+    return [vel, stp, ForceModel(epochs=ep).task(train, seed, sc)]
 
 
 def timed(tasks, device, batched):

@@ -43,8 +43,7 @@ NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.
 
 
 def _per_trial(rec: JobRecord, metric: str) -> np.ndarray:
-    v = np.abs(np.asarray(rec.per_trial[PER_TRIAL[metric]], float))
-    return v
+    return np.abs(np.asarray(rec.per_trial[PER_TRIAL[metric]], float))
 
 
 def _grouped(records):

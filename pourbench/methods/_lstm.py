@@ -134,21 +134,29 @@ class LSTMGenerator(TrajectoryGenerator):
         self._fit_teacher_forced(train, seed, self.train_frc)
         return self
 
-    def _fit_teacher_forced(self, train, seed, with_frc):
-        """The paper's training: vel and stp on the demonstrations (and ``_augment``'s
-        copies), frc beside them when ``with_frc``."""
-        self.n_train_trials_ = len(train)
+    def training_tasks(self, train, seed: int, sc: SequenceScaling) -> list[NetworkTask]:
+        """``vel``'s and ``stp``'s training tasks (with ``_augment``'s copies, checkpoints
+        and seeds), as :meth:`fit` trains them (``benchmarks/bench_training.py`` times these)."""
         epochs = preset_epochs(self.preset, self.epochs)
         seeds = network_seeds(seed)
-        sc = self.scaling_ = SequenceScaling.from_dataset(train)
         x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = self.training_targets(train, sc)
         xa_vel, ya_vel, xa_stp = self._augment(x_vel, y_vel, x_stp, seed)
         reps = xa_vel.shape[0] // x_vel.shape[0]
         ck = {k: checkpoint_epochs(epochs[k]) for k in ("vel", "stp")}
-        tasks = [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
-                             epochs["vel"], seeds["vel"], checkpoints=ck["vel"]),
-                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
-                             "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"])]
+        return [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
+                            epochs["vel"], seeds["vel"], checkpoints=ck["vel"]),
+                NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
+                            "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"])]
+
+    def _fit_teacher_forced(self, train, seed, with_frc):
+        """The paper's training: vel and stp on the demonstrations (and ``_augment``'s
+        copies), frc beside them when ``with_frc``."""
+        self.n_train_trials_ = len(train)
+        sc = self.scaling_ = SequenceScaling.from_dataset(train)
+        x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = self.training_targets(train, sc)
+        tasks = self.training_tasks(train, seed, sc)
+        reps = tasks[0].x.shape[0] // x_vel.shape[0]
+        ck = {t.key: t.checkpoints for t in tasks}
         force_model = None
         if with_frc:
             force_model = ForceModel(self.preset, self.epochs, self.hidden, self.device, self.progress)
