@@ -31,7 +31,7 @@ results: $(STAMP)
 	$(BIN)/pourbench run --out results/default --figures paper_figs --profile
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # the committed figures, from the committed default run's job files
 figures: $(STAMP)

@@ -39,6 +39,8 @@ def _exit_code(argv) -> int:
     (["run", "--device", "tpu"], "unknown device 'tpu'; accepted: cpu, cuda"),
     (["robustness", "--lab-seeds", "1"], "at least two lab draws"),
     (["robustness", "--lab-seeds", "1,x"], "--lab-seeds: expected comma-separated whole numbers"),
+    (["robustness", "--config", "no/such.toml"], "no/such.toml"),
+    (["robustness", "--jobs", "0"], "--jobs must be >= 1"),
     (["figures", "no/such/dir"], "no such results directory"),
     (["compare", "no/such/a", "no/such/b"], "no such results directory"),
 ])

@@ -293,3 +293,30 @@ def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data)
     assert runnable_folds(ds, "cup", 3) == (three, [])  # deterministic
     everything, _ = runnable_folds(ds, "cup", "all")
     assert set(runnable_folds(ds, "cup", 99)[0]) == set(everything)
+
+
+def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, tmp_path, monkeypatch):
+    import pourbench.eval._harness as harness
+    from pourbench.eval._robustness import run_robustness
+
+    # two small "lab draws" (halves of one small lab) instead of the full synthetic lab,
+    # whose generation is tested elsewhere
+    monkeypatch.setattr(harness, "synthetic_dataset",
+                        lambda seed: bench_dataset.subset(np.arange(seed, len(bench_dataset), 2)))
+    kw = dict(methods=["mean", "knn"], splits=["material", "cup+material"], tune=False, progress=False)
+    both = run_robustness([0, 1], tmp_path, figures_dir=tmp_path / "figs", **kw)
+    assert list(both) == ["w1_ratio", "pour_error_pct"]
+    res = both["w1_ratio"]
+    for seed in (0, 1):
+        assert len(list((tmp_path / f"lab-{seed}" / "jobs").glob("*.json"))) == 4
+    assert set(res["per_split"]) == {"material", "cup+material"}
+    # two methods: tau is +1 or -1 per split; the median is the median of those
+    taus = [t for sp in res["per_split"].values() for t in sp["taus"].values()]
+    assert set(taus) <= {-1.0, 1.0} and res["median_tau"] == pytest.approx(float(np.median(taus)))
+    text = (tmp_path / "robustness.md").read_text()
+    assert "(w1_ratio)" in text and "(pour_error_pct)" in text and "| cup+material |" in text
+    assert (tmp_path / "figs" / "robustness_w1_ratio.png").stat().st_size > 10_000
+    assert not list(tmp_path.glob("lab-*/**/*.png"))  # figures only where asked for
+    stamps = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("jobs/*.json")}
+    run_robustness([0, 1], tmp_path, **kw)  # resumes: no job is recomputed
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("jobs/*.json")} == stamps

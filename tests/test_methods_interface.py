@@ -30,7 +30,8 @@ def test_lstm_learns_to_pour_and_stop():
     ds = simulate_lab(60, seed=21)[0]
     results = []
     # closed loop varies a lot between seeds (the LSTM issue measures it): of two seeds,
-    # at least one must pour within 25 % and stop on its own in most rollouts
+    # at least one must pour within 25 % and stop on its own in most rollouts (the second
+    # is trained only when the first does not)
     for seed in (0, 1):
         m = LSTMGenerator(epochs={"vel": 200, "stp": 100}, train_frc=False, progress=False).fit(ds, seed=seed)
         env = PhysicsEnv(ds)
@@ -38,6 +39,8 @@ def test_lstm_learns_to_pour_and_stop():
         err = np.abs(env.poured_ml - ds.meta.v_poured_ml) / ds.meta.v_poured_ml
         assert m.training_errors_["stp_accuracy"] > 0.9
         results.append((r.stopped.mean(), (err < 0.25).mean()))
+        if min(results[-1]) > 0.5:
+            break
     assert max(min(stopped, within) for stopped, within in results) > 0.5, results
 
 

@@ -87,6 +87,15 @@ def test_rank_agreement_known_taus_and_the_orderings_that_hold():
     assert res["per_split"]["cup"]["taus"]["0-1"] == pytest.approx(1 / 3)
     assert res["median_tau"] == pytest.approx(1 / 3)
     assert set(res["holds"]["cup"]) == {("a", "b"), ("a", "c")}  # b vs c flips between draws
+    assert res["per_split"]["cup"]["flipped"] == [("b", "c")]
+    assert not res["per_split"]["cup"]["intervals"]  # no job recorded a bootstrap
+    # draw 0's intervals separate b (0.2) from c (0.3): that draw called a flip resolved
+    for recs, ivs in ((draw0, ([0.05, 0.15], [0.18, 0.22], [0.25, 0.35])),
+                      (draw1, ([0.05, 0.15], [0.2, 0.6], [0.2, 0.4]))):
+        for r, iv in zip(recs, ivs):
+            r.extra = {"intervals": {"w1_ratio": iv}}
+    res = rank_agreement({0: draw0, 1: draw1})
+    assert res["per_split"]["cup"]["flipped_but_resolved"] == [("b", "c")]
 
 
 def test_w1_bootstrap_brackets_the_score_and_ignores_duplicate_pairs():
@@ -104,3 +113,51 @@ def test_w1_bootstrap_brackets_the_score_and_ignores_duplicate_pairs():
     w1_self = matrix_scores(D, D)[0]["w1_ratio"]
     lo0, hi0 = bootstrap_w1_ratio(D, D, n_boot=300)
     assert lo0 <= w1_self <= hi0 and hi0 < lo
+
+
+def test_summary_names_exactly_the_rank_differences_beyond_the_cd():
+    from pourbench.eval import rank_dominance, summary_markdown
+
+    # c always last, b second but first once: with 7 blocks of 3 methods CD = 1.25, so
+    # only a vs c (average rank 8/7 vs 3) is resolved, not b vs c (13/7 vs 3)
+    recs = []
+    for i, sp in enumerate(SPLITS):
+        w1 = {"a": 0.1, "b": 0.05 if i == 0 else 0.25, "c": 0.3}
+        for m in "abc":
+            recs.append(_rec(m, sp, 0, [1.0, 2.0], [1.0, 1.0], w1[m]))
+    res = rank_test(recs, "w1_ratio")
+    assert res["avg_rank"] == pytest.approx([8 / 7, 13 / 7, 3.0])
+    assert rank_dominance(res) == [(["a"], ["c"])]
+    text = "\n".join(summary_markdown(recs))
+    assert "by W1-ratio, a ranks above c;" in text
+    assert "above b" not in text and "b ranks" not in text
+
+
+def test_split_orderings_mark_only_what_the_intervals_and_tests_resolve():
+    from pourbench.eval import split_orderings
+
+    rng = np.random.default_rng(0)
+    base = rng.uniform(5, 20, 40)
+    recs = [_rec("good", "cup", 0, base - 3, base, 0.1), _rec("bad", "cup", 0, base, base, 0.3),
+            _rec("twin", "cup", 0, base + rng.normal(0, 0.01, 40), base, 0.35)]
+    for r, iv in zip(recs, ([0.05, 0.2], [0.25, 0.5], [0.3, 0.6])):
+        r.extra = {"intervals": {"w1_ratio": iv}}
+    ordered, flags = split_orderings(recs, "pour_error_pct")["cup"]
+    assert [m for m, _ in ordered][0] == "good" and flags[0] and not flags[1]  # bad vs twin: noise
+    ordered, flags = split_orderings(recs, "w1_ratio")["cup"]
+    assert [m for m, _ in ordered] == ["good", "bad", "twin"] and flags == [True, False]
+
+
+def test_an_ordering_the_paired_test_contradicts_is_not_resolved():
+    from pourbench.eval import split_orderings
+
+    # b has the lower median, but a is better on 27 of 30 trials: the Wilcoxon test finds
+    # a < b, so the medians' "b < a" is not marked resolved
+    a = np.linspace(0, 10, 30)
+    b = a + 0.5
+    b[-3:] = 0.0
+    recs = [_rec("a", "cup", 0, a, a, 0.1), _rec("b", "cup", 0, b, b, 0.1)]
+    row = paired_tests(recs, "pour_error_pct")[0]
+    assert row["significant"] and row["median_diff"] < 0  # a - b
+    ordered, flags = split_orderings(recs, "pour_error_pct")["cup"]
+    assert [m for m, _ in ordered] == ["b", "a"] and flags == [False]

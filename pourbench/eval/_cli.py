@@ -116,13 +116,19 @@ def _cmd_robustness(args):
         raise UsageError(f"--lab-seeds: expected comma-separated whole numbers, got {args.lab_seeds!r}") from None
     if len(seeds) < 2:
         raise UsageError("--lab-seeds: at least two lab draws are needed to compare rankings")
-    cfg = build_config(methods=_csv(args.methods) if args.methods else None,
+    cfg = build_config(methods=_csv(args.methods) if args.methods else None, run_file=args.config,
                        splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
                        tune=False if args.no_tune else None)
-    result = run_robustness(seeds, args.out, metric=args.metric, methods=cfg.methods, splits=cfg.splits,
-                            fold_mode=cfg.folds, seeds=cfg.seeds, preset=cfg.preset, jobs=args.jobs,
-                            progress=not args.quiet, tune=cfg.tune)
-    print(robustness_markdown(result))
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    cfg.write(args.out)
+    metrics = list(dict.fromkeys([args.metric, "w1_ratio", "pour_error_pct"]))
+    results = run_robustness(seeds, args.out, metrics=metrics, figures_dir=args.figures, methods=cfg.methods,
+                             splits=cfg.splits, fold_mode=cfg.folds, seeds=cfg.seeds, preset=cfg.preset,
+                             env=cfg.env, jobs=args.jobs, progress=not args.quiet, tune=cfg.tune,
+                             method_params=cfg.params, variants=cfg.variants, device=cfg.device)
+    print("\n".join(robustness_markdown(r) for r in results.values()))
     print(f"-> {Path(args.out) / 'robustness.md'}")
     return 0
 
@@ -176,7 +182,12 @@ def add_eval_commands(sub) -> None:
     rb.add_argument("--splits", help="comma-separated splits (default: all seven)")
     rb.add_argument("--folds", default=None, help="default, all, or K (as for run)")
     rb.add_argument("--seeds", type=int, default=None, help="seeds of each stochastic method (default: 3)")
-    rb.add_argument("--metric", default="w1_ratio", help="the metric the methods are ranked by (default: w1_ratio)")
+    rb.add_argument("--config", metavar="RUN.toml",
+                    help="a run file (as for run), e.g. protocols/full.toml; explicit options override it")
+    rb.add_argument("--metric", default="w1_ratio",
+                    help="the headline metric the methods are ranked by (default: w1_ratio; pour_error_pct is "
+                         "always reported beside it)")
+    rb.add_argument("--figures", metavar="DIR", help="also draw the rank plots robustness_<metric>.png into DIR")
     rb.add_argument("--jobs", type=int, default=2)
     rb.add_argument("--no-tune", action="store_true")
     rb.add_argument("--quiet", action="store_true")

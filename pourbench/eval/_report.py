@@ -13,7 +13,7 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
-from ._stats import PER_TRIAL, cell_intervals, significance_markdown, w1_intervals
+from ._stats import PER_TRIAL, cell_intervals, orderings_markdown, significance_markdown, summary_markdown, w1_intervals
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
@@ -89,6 +89,8 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "within 3 deg of theta_1; stopped_tilted: fired anywhere else (a method's own time limit "
                   "included); cut: reached T_max (the three sum to 1); out_of_range: fraction that left "
                   "[-5 deg, the training demos' largest angle + 10 deg].", ""]
+        if records:
+            lines += summary_markdown(records)
         methods = list(dict.fromkeys(df.method))
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
@@ -113,6 +115,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
             lines.append("")
         lines += per_seed_tables(df, splits)
         if records:
+            lines += orderings_markdown(records)
             lines += significance_markdown(records)
     if failed:
         lines += ["## failed jobs", ""]

@@ -6,6 +6,12 @@ results directory, and the rankings of the methods are compared: per split, Kend
 tau between every two lab draws of the methods' order by a metric (each method's mean
 over seeds and folds), its median over splits, and the ordered pairs of methods that
 hold on every draw.
+
+It also checks the intervals of the single-draw report: a pair of methods whose order
+flips between draws should be a pair that the draw's intervals did not resolve (the
+W1-ratio's bootstrap intervals overlap, or the per-trial metric's paired test is not
+significant, as in the report's *orderings per split*).  A flipped pair that some draw
+resolved means that draw's intervals understate the lab-to-lab variation.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from scipy import stats
 
 from ..data import SPLITS
 from ._records import JobRecord
+from ._stats import PER_TRIAL, paired_tests, w1_intervals
 
 
 def cell_means(records: list[JobRecord], metric: str) -> dict:
@@ -44,38 +51,118 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
         for a, b in itertools.combinations(seeds, 2):
             taus[f"{a}-{b}"] = float(stats.kendalltau([means[a][m, sp] for m in methods],
                                                       [means[b][m, sp] for m in methods]).statistic)
-        per_split[sp] = {"taus": taus, "mean_tau": float(np.mean(list(taus.values()))) if taus else float("nan")}
+        per_split[sp] = {"taus": taus, "mean_tau": float(np.mean(list(taus.values()))) if taus else float("nan"),
+                         "means": {k: {m: means[k][m, sp] for m in methods} for k in seeds}}
         holds[sp] = [(x, y) for x, y in itertools.permutations(methods, 2)
                      if all(means[k][x, sp] < means[k][y, sp] for k in seeds)]
+        resolved = {k: _resolved_pairs(runs[k], metric, sp) for k in seeds}
+        flipped = [(x, y) for x, y in itertools.combinations(methods, 2)
+                   if (x, y) not in holds[sp] and (y, x) not in holds[sp]]
+        per_split[sp]["flipped"] = flipped
+        per_split[sp]["flipped_but_resolved"] = [
+            (x, y) for x, y in flipped if resolved[seeds[0]] is not None
+            and any(frozenset((x, y)) in resolved[k] for k in seeds)]
+        per_split[sp]["intervals"] = resolved[seeds[0]] is not None
     med = float(np.median([v["mean_tau"] for v in per_split.values()])) if per_split else float("nan")
     return {"metric": metric, "lab_seeds": seeds, "per_split": per_split, "median_tau": med, "holds": holds}
+
+
+def _resolved_pairs(records: list[JobRecord], metric: str, split: str) -> set | None:
+    """The pairs of methods (frozensets) one draw resolves on ``split``; ``None`` where the
+    metric has no intervals (w1_ratio: bootstrap intervals that do not overlap; per-trial
+    metrics: Wilcoxon-Holm significant)."""
+    if metric == "w1_ratio":
+        cells = {m: (lo, hi) for (m, sp), (_, lo, hi) in w1_intervals(records).items() if sp == split}
+        if not cells:
+            return None
+        return {frozenset((a, b)) for a, b in itertools.combinations(cells, 2)
+                if cells[a][1] < cells[b][0] or cells[b][1] < cells[a][0]}
+    if metric in PER_TRIAL:
+        return {frozenset((r["a"], r["b"])) for r in paired_tests(records, metric)
+                if r["split"] == split and r["significant"]}
+    return None
 
 
 def robustness_markdown(result: dict) -> str:
     lines = [f"# rank agreement over lab draws {', '.join(map(str, result['lab_seeds']))} ({result['metric']})", "",
              f"Median over splits of Kendall's tau between draws: **{result['median_tau']:.2f}**", "",
-             "| split | tau per pair of draws | conclusions that hold on every draw (better < worse) |",
-             "|---|---|---|"]
+             "Per split: the pairs of methods ordered the same way on every draw (the conclusions that hold), "
+             "and the pairs whose order flips between draws.  A flipped pair marked `*` was resolved by one "
+             "draw's intervals (see the report's *orderings per split*): there that draw's intervals "
+             "understate the lab-to-lab variation.", "",
+             "| split | tau per pair of draws | orderings that hold | flipped pairs | flipped but resolved by a draw |",
+             "|---|---|---|---|---|"]
     for sp, v in result["per_split"].items():
         taus = ", ".join(f"{k}: {t:.2f}" for k, t in v["taus"].items())
-        held = ", ".join(f"{a} < {b}" for a, b in result["holds"][sp]) or "—"
-        lines.append(f"| {sp} | {taus} | {held} |")
+        flipped = v.get("flipped", [])
+        n_pairs = len(result["holds"][sp]) + len(flipped)
+        wrong = set(v.get("flipped_but_resolved", []))
+        names = ", ".join(f"{a} / {b}" + ("*" if (a, b) in wrong else "") for a, b in flipped) or "—"
+        marked = f"{len(wrong)} of {len(flipped)}" if v.get("intervals") else "no intervals"
+        lines.append(f"| {sp} | {taus} | {len(result['holds'][sp])} of {n_pairs} | {names} | {marked} |")
     return "\n".join(lines) + "\n"
 
 
-def run_robustness(lab_seeds, out_dir, metric: str = "w1_ratio", **run_kwargs) -> dict:
+def plot_rank_agreement(result: dict, path) -> None:
+    """Per split, each method's rank on every lab draw (a line per method across the
+    draws): crossing lines are orderings that do not survive another draw."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._utils import atomic_path
+
+    splits = list(result["per_split"])
+    seeds = result["lab_seeds"]
+    methods = sorted({m for v in result["per_split"].values() for m in v["means"][seeds[0]]})
+    colours = dict(zip(methods, plt.cm.tab10(np.linspace(0, 1, 10))[:len(methods)] if len(methods) <= 10
+                       else plt.cm.tab20(np.linspace(0, 1, len(methods)))))
+    fig, axes = plt.subplots(1, len(splits), figsize=(2.1 * len(splits) + 1.5, 3.8), sharey=True, squeeze=False)
+    for ax, sp in zip(axes[0], splits):
+        v = result["per_split"][sp]
+        here = list(v["means"][seeds[0]])
+        ranks = {k: dict(zip(here, stats.rankdata([v["means"][k][m] for m in here]))) for k in seeds}
+        for m in here:
+            ax.plot(range(len(seeds)), [ranks[k][m] for k in seeds], "-o", color=colours[m], ms=3, lw=1.2,
+                    label=m)
+        ax.set_xticks(range(len(seeds)), [f"lab {k}" for k in seeds], fontsize=7)
+        ax.set_title(f"{sp}\ntau {v['mean_tau']:.2f}", fontsize=8)
+        ax.set_xlim(-0.3, len(seeds) - 0.7)
+    axes[0][0].invert_yaxis()
+    axes[0][0].set_ylabel(f"rank by {result['metric']} (1 = best)")
+    handles, labels = axes[0][-1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=7, frameon=False)
+    fig.suptitle(f"rank agreement between lab draws: median Kendall tau {result['median_tau']:.2f}", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 1.3 / fig.get_figwidth(), 1))
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def run_robustness(lab_seeds, out_dir, metrics=("w1_ratio", "pour_error_pct"), figures_dir=None,
+                   **run_kwargs) -> dict:
     """Run the benchmark once per lab seed into ``out_dir/lab-<seed>`` (resumable) and
-    write ``out_dir/robustness.md``; returns :func:`rank_agreement`'s result."""
+    write ``out_dir/robustness.md`` (a section per metric, the first the headline);
+    returns ``metric -> rank_agreement result``.  With ``figures_dir``, one rank plot per
+    metric, ``robustness_<metric>.png``."""
     from .._utils import atomic_write_text
     from ._harness import run_benchmark
     from ._records import job_files, load_records
 
+    if isinstance(metrics, str):
+        metrics = (metrics,)
     out = Path(out_dir)
     runs = {}
     for seed in lab_seeds:
         d = out / f"lab-{seed}"
         run_benchmark(out_dir=d, data_seed=seed, **run_kwargs)
         runs[seed] = load_records(job_files(d))[0]
-    result = rank_agreement(runs, metric)
-    atomic_write_text(out / "robustness.md", robustness_markdown(result))
-    return result
+    results = {m: rank_agreement(runs, m) for m in dict.fromkeys(metrics)}
+    atomic_write_text(out / "robustness.md", "\n".join(robustness_markdown(r) for r in results.values()))
+    if figures_dir is not None:
+        Path(figures_dir).mkdir(parents=True, exist_ok=True)
+        for m, r in results.items():
+            if r["per_split"]:
+                plot_rank_agreement(r, Path(figures_dir) / f"robustness_{m}.png")
+    return results

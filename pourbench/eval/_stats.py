@@ -174,6 +174,113 @@ def rank_test(records: list[JobRecord], metric: str, lower_is_better: bool = Tru
             "cliques": cliques}
 
 
+def rank_dominance(result: dict) -> list[tuple[list[str], list[str]]]:
+    """The differences :func:`rank_test` resolves: ``(better, worse)`` groups such that
+    every method of ``better`` has an average rank lower than every method of ``worse``
+    by more than the critical difference (methods that beat the same set are grouped)."""
+    methods, avg, cd = result["methods"], np.asarray(result["avg_rank"], float), result["cd"]
+    if not len(avg) or not np.isfinite(cd):
+        return []
+    groups: dict[tuple, list[str]] = {}
+    for i in np.argsort(avg, kind="stable"):
+        beaten = tuple(methods[j] for j in np.argsort(avg, kind="stable") if avg[j] - avg[i] > cd)
+        if beaten:
+            groups.setdefault(beaten, []).append(methods[i])
+    return [(better, list(worse)) for worse, better in groups.items()]
+
+
+def split_orderings(records: list[JobRecord], metric: str) -> dict:
+    """Per split, the methods ordered by ``metric`` (lower first) with, for each pair of
+    neighbours, whether the data resolve their order.
+
+    ``w1_ratio`` (a set-level score): resolved where the two cells' bootstrap intervals
+    (:func:`w1_intervals`) do not overlap, a conservative criterion.  Per-trial metrics:
+    resolved where :func:`paired_tests` (Wilcoxon, Holm within the split) finds the pair
+    significant and the median paired difference points the way of the ordering (where
+    the two disagree the order is not resolved).  Returns ``split -> [(method, value), ...], [resolved, ...]`` (one flag
+    per neighbour pair); cells without an interval are left out of the W1 ordering.
+    """
+    out = {}
+    if metric == "w1_ratio":
+        cells = w1_intervals(records)
+        for sp in SPLITS:
+            here = sorted((v[0], m, v[1], v[2]) for (m, s), v in cells.items() if s == sp)
+            if here:
+                flags = [a[3] < b[2] for a, b in zip(here, here[1:])]
+                out[sp] = ([(m, v) for v, m, _, _ in here], flags)
+        return out
+    cells = cell_intervals(records, metric)
+    # (split, better, worse) -> significant with the paired differences pointing the same way
+    agree = {}
+    for r in paired_tests(records, metric):
+        better, worse = (r["a"], r["b"]) if r["median_diff"] < 0 else (r["b"], r["a"])
+        agree[r["split"], better, worse] = r["significant"] and r["median_diff"] != 0
+    for sp in SPLITS:
+        here = sorted((v[0], m) for (m, s), v in cells.items() if s == sp)
+        if here:
+            flags = [agree.get((sp, a[1], b[1]), False) for a, b in zip(here, here[1:])]
+            out[sp] = ([(m, v) for v, m in here], flags)
+    return out
+
+
+def _ordering_text(ordered, flags) -> str:
+    text = f"{ordered[0][0]} {ordered[0][1]:.3g}"
+    for (m, v), resolved in zip(ordered[1:], flags):
+        text += f" {'<' if resolved else '≈'} {m} {v:.3g}"
+    return text
+
+
+def summary_markdown(records: list[JobRecord]) -> list[str]:
+    """The report's summary: the differences that are significant, and only those."""
+    phrases = []
+    n_blocks = 0
+    for metric, label in (("w1_ratio", "W1-ratio"), ("pour_error_pct", "pour error")):
+        res = rank_test(records, metric)
+        n_blocks = max(n_blocks, res["n_blocks"])
+        dom = rank_dominance(res)
+        if not res["avg_rank"]:
+            continue
+        if dom:
+            phrases.append(f"by {label}, " + "; ".join(
+                f"{', '.join(better)} {'ranks' if len(better) == 1 else 'rank'} above {', '.join(worse)}"
+                for better, worse in dom))
+        else:
+            phrases.append(f"by {label}, no method's average rank differs from another's by more than the CD")
+    if not phrases:
+        return []
+    lines = ["## summary", "",
+             f"Significant at alpha 0.05 over the {n_blocks} (split, fold) blocks (Nemenyi critical difference "
+             "on average ranks; see *significance*): " + "; ".join(phrases) + ".  No other ordering of the "
+             "tables below is resolved over the splits; per split, the orderings that the intervals and paired "
+             "tests resolve are marked in *orderings per split*.", ""]
+    n_sig = {}
+    for metric in ("pour_error_pct", "paired_dtw"):
+        rows = paired_tests(records, metric)
+        n_sig[metric] = (sum(r["significant"] for r in rows), len(rows))
+    lines += [f"Per split (Wilcoxon signed-rank, Holm): {n_sig['pour_error_pct'][0]} of {n_sig['pour_error_pct'][1]} "
+              f"method pairs differ significantly in pour error and {n_sig['paired_dtw'][0]} of "
+              f"{n_sig['paired_dtw'][1]} in paired DTW.", ""]
+    return lines
+
+
+def orderings_markdown(records: list[JobRecord]) -> list[str]:
+    """Per split, the methods in order with ``<`` where the order is resolved and ``≈`` where not."""
+    lines = ["## orderings per split", "",
+             "Methods from best to worst; `a < b`: resolved (w1_ratio: the 95 % bootstrap intervals do not "
+             "overlap, a conservative test; pour_error_pct: Wilcoxon signed-rank significant after Holm), "
+             "`a ≈ b`: not resolved.  Only neighbours are compared: in `a ≈ b ≈ c`, a and c may still differ.",
+             ""]
+    for metric in ("w1_ratio", "pour_error_pct"):
+        orders = split_orderings(records, metric)
+        if not orders:
+            continue
+        lines += [f"### {metric}", "", "| split | ordering | resolved neighbour pairs |", "|---|---|---|"]
+        for sp, (ordered, flags) in orders.items():
+            lines.append(f"| {sp} | {_ordering_text(ordered, flags)} | {sum(flags)} of {len(flags)} |")
+        lines.append("")
+    return lines
+
+
 def plot_critical_difference(result: dict, path, title: str) -> None:
     """A critical-difference diagram (average ranks on an axis, cliques as bars)."""
     import matplotlib
