@@ -295,15 +295,15 @@ def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data)
     assert set(runnable_folds(ds, "cup", 99)[0]) == set(everything)
 
 
-def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, tmp_path, monkeypatch):
-    import pourbench.eval._harness as harness
-    from pourbench.eval._robustness import run_robustness
+def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, tmp_path):
+    from pourbench.eval import run_robustness
 
-    # two small "lab draws" (halves of one small lab) instead of the full synthetic lab,
+    # two small "lab draws" (halves of one small lab) instead of two full synthetic labs,
     # whose generation is tested elsewhere
-    monkeypatch.setattr(harness, "synthetic_dataset",
-                        lambda seed: bench_dataset.subset(np.arange(seed, len(bench_dataset), 2)))
-    kw = dict(methods=["mean", "knn"], splits=["material", "cup+material"], tune=False, progress=False)
+    halves = {k: save(bench_dataset.subset(np.arange(k, len(bench_dataset), 2)), tmp_path / f"half{k}.npz")
+              for k in (0, 1)}
+    kw = dict(methods=["mean", "knn"], splits=["material", "cup+material"], tune=False, progress=False,
+              datasets=halves)
     both = run_robustness([0, 1], tmp_path, figures_dir=tmp_path / "figs", **kw)
     assert list(both) == ["w1_ratio", "pour_error_pct"]
     res = both["w1_ratio"]

@@ -60,7 +60,8 @@ def test_seeds_are_averaged_before_ranking_and_testing():
 
 def test_bootstrap_interval_brackets_the_estimate_and_collapses_on_constant_data():
     rng = np.random.default_rng(1)
-    recs = [_rec("a", "cup", s, rng.uniform(0, 30, 50), rng.uniform(0, 1, 50), 0.1) for s in range(3)]
+    x = rng.uniform(0, 30, 50)
+    recs = [_rec("a", "cup", s, x, rng.uniform(0, 1, 50), 0.1) for s in range(3)]  # seeds agree
     recs.append(_rec("c", "cup", 0, [4.0] * 50, [1.0] * 50, 0.1))
     ci = cell_intervals(recs, "pour_error_pct")
     est, lo, hi = ci["a", "cup"]
@@ -68,6 +69,27 @@ def test_bootstrap_interval_brackets_the_estimate_and_collapses_on_constant_data
     assert ci["c", "cup"] == (4.0, 4.0, 4.0)
     assert ci == cell_intervals(recs, "pour_error_pct")  # deterministic
 
+
+def test_intervals_widen_by_the_spread_of_the_seeds():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 30, 50)
+    same = [_rec("a", "cup", s, x, x, 0.1) for s in range(3)]
+    # seeds that pour 0, 5 and 10 points worse on every trial: the trial bootstrap moves by
+    # the mean shift (5) and the t-interval of the seeds (sd 5) widens it on both sides
+    shifted = [_rec("b", "cup", s, x + 5 * s, x, 0.1) for s in range(3)]
+    ci = cell_intervals(same + shifted, "pour_error_pct")
+    h = stats.t.ppf(0.975, 2) * 5 / np.sqrt(3)
+    est_a, lo_a, hi_a = ci["a", "cup"]
+    assert ci["b", "cup"] == pytest.approx((est_a + 5, lo_a + 5 - h, hi_a + 5 + h))
+    # W1: the jobs' bounds averaged, then widened the same way (and never below 0)
+    w1 = [_rec("m", "cup", s, x, x, 0.1 * (s + 1)) for s in range(3)]
+    for r in w1:
+        v = r.metrics["w1_ratio"]
+        r.extra = {"intervals": {"w1_ratio": [v - 0.05, v + 0.05]}}
+    from pourbench.eval import w1_intervals
+
+    h = stats.t.ppf(0.975, 2) * 0.1 / np.sqrt(3)
+    assert w1_intervals(w1)["m", "cup"] == pytest.approx((0.2, max(0.15 - h, 0.0), 0.25 + h))
 
 def test_significance_section_names_only_significant_pairs():
     rng = np.random.default_rng(0)
@@ -161,3 +183,21 @@ def test_an_ordering_the_paired_test_contradicts_is_not_resolved():
     assert row["significant"] and row["median_diff"] < 0  # a - b
     ordered, flags = split_orderings(recs, "pour_error_pct")["cup"]
     assert [m for m, _ in ordered] == ["b", "a"] and flags == [False]
+
+
+def test_a_paired_difference_the_seeds_overturn_is_not_resolved():
+    from pourbench.eval import split_orderings
+
+    rng = np.random.default_rng(2)
+    base = rng.uniform(20, 40, 40)  # errors stay positive under every shift
+    # "noisy" is better on average over its seeds, consistently trial by trial, but its
+    # seeds disagree by 20 points: the paired test alone would call it resolved
+    recs = [_rec("noisy", "cup", s, base + d, base, 0.1) for s, d in enumerate((-12.0, 8.0, -14.0))]
+    recs.append(_rec("det", "cup", 0, base, base, 0.1))
+    row = paired_tests(recs, "pour_error_pct")[0]
+    assert row["significant"]
+    ordered, flags = split_orderings(recs, "pour_error_pct")["cup"]
+    assert [m for m, _ in ordered] == ["noisy", "det"] and flags == [False]
+    # the same mean difference from seeds that agree is resolved
+    agree = [_rec("steady", "cup", s, base - 6.0, base, 0.1) for s in range(3)] + recs[-1:]
+    assert split_orderings(agree, "pour_error_pct")["cup"][1] == [True]

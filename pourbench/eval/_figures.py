@@ -11,7 +11,7 @@ import pandas as pd
 
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
-from ._stats import plot_critical_difference, rank_test
+from ._stats import PER_TRIAL, cell_intervals, plot_critical_difference, rank_test, w1_intervals
 from ._records import JobRecord
 
 SPLIT_TITLES = {
@@ -186,6 +186,11 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     _save(fig, p)
     plt.close(fig)
     written.append(p)
+    # every cell's 95 % interval (the report's), one panel per split
+    for metric in ("w1_ratio", "pour_error_pct"):
+        p = out_dir / f"forest_{metric}.png"
+        if plot_forest(records, metric, p, colors):
+            written.append(p)
     # critical-difference diagrams over the (split, fold) blocks (docs: pourbench.eval._stats)
     for metric in ("w1_ratio", "pour_error_pct"):
         res = rank_test(records, metric)
@@ -196,3 +201,40 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
             written.append(p)
     atomic_write_text(out_dir / DIGEST_FILE, records_digest(records) + "\n")
     return written
+
+
+def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None = None) -> bool:
+    """A forest plot: per split, each method's value with the report's 95 % interval
+    (W1-ratio: the jobs' bootstrap; per-trial metrics: the bootstrap over test trials).
+    W1-ratio on a log axis (it spans orders of magnitude).  Returns False (and draws
+    nothing) where no cell has an interval."""
+    cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric) \
+        if metric in PER_TRIAL else {}
+    if not cells:
+        return False
+    plt, _ = _plt()
+    splits = [s for s in SPLITS if any(sp == s for _, sp in cells)]
+    methods = sorted({m for m, _ in cells})
+    colors = colors or method_colors(methods)
+    fig, axes = plt.subplots(1, len(splits), figsize=(2.0 * len(splits) + 1.2, 0.3 * len(methods) + 1.3),
+                             sharey=True, squeeze=False)
+    for ax, sp in zip(axes[0], splits):
+        for i, m in enumerate(methods):
+            if (m, sp) not in cells:
+                continue
+            est, lo, hi = cells[m, sp]
+            # the W1 bootstrap is biased upward: an interval may not contain its estimate
+            ax.plot([lo, hi], [i, i], color=colors[m], lw=2, solid_capstyle="butt")
+            ax.plot([est], [i], "o", color="k", ms=3)
+        if metric == "w1_ratio":
+            ax.set_xscale("log")
+        ax.set_title(SPLIT_TITLES[sp].replace("unseen ", ""), fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[0][0].set_yticks(range(len(methods)), methods)
+    axes[0][0].invert_yaxis()
+    label = "W1-ratio (log)" if metric == "w1_ratio" else metric
+    fig.suptitle(f"{label}: value (dot) and 95 % interval (bar) per split; lower is better", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+    return True

@@ -141,11 +141,13 @@ def plot_rank_agreement(result: dict, path) -> None:
 
 
 def run_robustness(lab_seeds, out_dir, metrics=("w1_ratio", "pour_error_pct"), figures_dir=None,
-                   **run_kwargs) -> dict:
+                   datasets: dict | None = None, **run_kwargs) -> dict:
     """Run the benchmark once per lab seed into ``out_dir/lab-<seed>`` (resumable) and
     write ``out_dir/robustness.md`` (a section per metric, the first the headline);
     returns ``metric -> rank_agreement result``.  With ``figures_dir``, one rank plot per
-    metric, ``robustness_<metric>.png``."""
+    metric, ``robustness_<metric>.png``.  ``datasets`` (draw -> dataset file) compares
+    recorded datasets instead of synthetic labs (e.g. two recording sessions); its keys
+    then name the draws."""
     from .._utils import atomic_write_text
     from ._harness import run_benchmark
     from ._records import job_files, load_records
@@ -154,9 +156,12 @@ def run_robustness(lab_seeds, out_dir, metrics=("w1_ratio", "pour_error_pct"), f
         metrics = (metrics,)
     out = Path(out_dir)
     runs = {}
-    for seed in lab_seeds:
+    for seed in (list(datasets) if datasets is not None else lab_seeds):
         d = out / f"lab-{seed}"
-        run_benchmark(out_dir=d, data_seed=seed, **run_kwargs)
+        if datasets is not None:
+            run_benchmark(out_dir=d, data=datasets[seed], **run_kwargs)
+        else:
+            run_benchmark(out_dir=d, data_seed=seed, **run_kwargs)
         runs[seed] = load_records(job_files(d))[0]
     results = {m: rank_agreement(runs, m) for m in dict.fromkeys(metrics)}
     atomic_write_text(out / "robustness.md", "\n".join(robustness_markdown(r) for r in results.values()))

@@ -3,15 +3,20 @@
 Everything here is computed from the job records alone (the per-trial values every job
 stores), so it can be redrawn for any results directory without rerunning a job.
 
-* **Cell intervals** (:func:`cell_intervals`): for the per-trial metrics (median
-  absolute pour error, median paired DTW), a bootstrap over the test trials of the
-  (split, fold): the same resampled trials for every seed (and every method), the
-  statistic averaged over seeds, 2,000 resamples, percentile 95 % interval.  A trial
-  drawn twice counts twice; these statistics have no pairs, so no zero-distance pair
-  can arise.  The set-level W1-ratio's bootstrap needs the DTW matrices, so each job
-  computes it (:func:`~pourbench.eval._scores.bootstrap_w1_ratio`, pairs resampled
-  consistently) and records it in ``extra["intervals"]``; :func:`w1_intervals` averages
-  the bounds over a cell's seeds and folds.
+* **Cell intervals** (:func:`cell_intervals`, :func:`w1_intervals`): what varies is the
+  test trials, and the jobs of a cell (its seeds and folds).  Trials: for the per-trial
+  metrics (median absolute pour error, median paired DTW), a bootstrap over the test
+  trials of the (split, fold): the same resampled trials for every seed (and every
+  method), the statistic averaged over seeds, 2,000 resamples, percentile 95 %
+  interval.  A trial drawn twice counts twice; these statistics have no pairs, so no
+  zero-distance pair can arise.  The set-level W1-ratio's bootstrap needs the DTW
+  matrices, so each job computes it (:func:`~pourbench.eval._scores.bootstrap_w1_ratio`,
+  pairs resampled consistently) and records it in ``extra["intervals"]``; the bounds are
+  averaged over the cell's jobs.  Jobs: the trial interval is then widened on both sides
+  by the half-width of the t-interval of the mean of the jobs' values (``t_{n-1} s /
+  sqrt(n)`` over the n seeds x folds; 0 for a single job).  Adding the two linearly
+  rather than in quadrature is conservative, and with 3 seeds ``t_2 = 4.3``: a method
+  whose seeds disagree gets a wide interval, which is the point.
 * **Paired tests per split** (:func:`paired_tests`): for every pair of methods, the
   Wilcoxon signed-rank test on the per-trial values (each trial's mean over seeds),
   Holm's correction over the pairs of the split.
@@ -54,11 +59,24 @@ def _grouped(records):
     return out
 
 
+def _jobs_half_width(values) -> float:
+    """Half-width of the 95 % t-interval of the mean of a cell's job values (seeds x
+    folds); 0 for one job, inf where a value is not finite."""
+    v = np.asarray(values, float)
+    if v.size < 2:
+        return 0.0
+    if not np.all(np.isfinite(v)):
+        return float("inf")
+    return float(stats.t.ppf(1 - ALPHA / 2, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size))
+
+
 def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, seed: int = 0) -> dict:
     """``(method, split) -> (estimate, low, high)`` of the median of ``metric`` per trial
-    (see the module docstring); folds of a split are pooled by averaging their bootstraps."""
+    (see the module docstring): the test-trial bootstrap of the seed mean (folds of a
+    split pooled by averaging their bootstraps), widened by the jobs' t half-width."""
     groups = _grouped(records)
     by_cell = defaultdict(list)
+    job_values = defaultdict(list)
     for (m, sp, fold), seeds in groups.items():
         mats = np.array([_per_trial(r, metric) for _, r in sorted(seeds.items())])  # (n_seeds, n_trials)
         rng = np.random.default_rng([seed, SPLITS.index(sp) if sp in SPLITS else 99, len(fold)])
@@ -66,18 +84,21 @@ def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, 
         idx = rng.integers(0, n, size=(n_boot, n))
         boot = np.median(mats[:, idx], axis=2).mean(0)  # (n_boot,)
         by_cell[m, sp].append((float(np.median(mats, axis=1).mean()), boot))
+        job_values[m, sp] += list(np.median(mats, axis=1))
     out = {}
     for key, parts in by_cell.items():
         est = float(np.mean([p[0] for p in parts]))
         boot = np.mean([p[1] for p in parts], axis=0)
         lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
-        out[key] = (est, float(lo), float(hi))
+        h = _jobs_half_width(job_values[key])
+        out[key] = (est, max(float(lo) - h, 0.0), float(hi) + h)
     return out
 
 
 def w1_intervals(records: list[JobRecord]) -> dict:
-    """``(method, split) -> (mean W1-ratio, low, high)`` from the jobs' bootstrap intervals
-    (bounds averaged over seeds and folds); cells with a record without one are left out."""
+    """``(method, split) -> (mean W1-ratio, low, high)``: the jobs' bootstrap bounds
+    averaged over the cell's seeds and folds, widened by the jobs' t half-width (see the
+    module docstring); cells with a record without a bootstrap are left out."""
     acc = defaultdict(list)
     for r in records:
         iv = (r.extra or {}).get("intervals", {}).get("w1_ratio")
@@ -87,7 +108,9 @@ def w1_intervals(records: list[JobRecord]) -> dict:
         if any(lo is None for _, lo, _ in rows):
             continue
         arr = np.array(rows, float)
-        out[key] = tuple(float(v) for v in arr.mean(0))
+        est, lo, hi = (float(v) for v in arr.mean(0))
+        h = _jobs_half_width(arr[:, 0])
+        out[key] = (est, max(lo - h, 0.0), hi + h)
     return out
 
 
@@ -197,8 +220,11 @@ def split_orderings(records: list[JobRecord], metric: str) -> dict:
     (:func:`w1_intervals`) do not overlap, a conservative criterion.  Per-trial metrics:
     resolved where :func:`paired_tests` (Wilcoxon, Holm within the split) finds the pair
     significant and the median paired difference points the way of the ordering (where
-    the two disagree the order is not resolved).  Returns ``split -> [(method, value), ...], [resolved, ...]`` (one flag
-    per neighbour pair); cells without an interval are left out of the W1 ordering.
+    the two disagree the order is not resolved); the test is on each trial's mean over
+    seeds, so it conditions on the seeds drawn, and where either cell has several jobs
+    (seeds, folds) their intervals, which carry the seeds' spread, must not overlap too.
+    Returns ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour
+    pair); cells without an interval are left out of the W1 ordering.
     """
     out = {}
     if metric == "w1_ratio":
@@ -215,10 +241,21 @@ def split_orderings(records: list[JobRecord], metric: str) -> dict:
     for r in paired_tests(records, metric):
         better, worse = (r["a"], r["b"]) if r["median_diff"] < 0 else (r["b"], r["a"])
         agree[r["split"], better, worse] = r["significant"] and r["median_diff"] != 0
+    n_jobs = defaultdict(int)
+    for r in records:
+        n_jobs[r.method, r.split] += 1
+
+    def resolved(sp, a, b):
+        if not agree.get((sp, a, b), False):
+            return False
+        if n_jobs[a, sp] > 1 or n_jobs[b, sp] > 1:  # the test conditions on the seeds: the spread must not overturn it
+            return cells[a, sp][2] < cells[b, sp][1]
+        return True
+
     for sp in SPLITS:
         here = sorted((v[0], m) for (m, s), v in cells.items() if s == sp)
         if here:
-            flags = [agree.get((sp, a[1], b[1]), False) for a, b in zip(here, here[1:])]
+            flags = [resolved(sp, a[1], b[1]) for a, b in zip(here, here[1:])]
             out[sp] = ([(m, v) for v, m in here], flags)
     return out
 
@@ -266,8 +303,9 @@ def summary_markdown(records: list[JobRecord]) -> list[str]:
 def orderings_markdown(records: list[JobRecord]) -> list[str]:
     """Per split, the methods in order with ``<`` where the order is resolved and ``≈`` where not."""
     lines = ["## orderings per split", "",
-             "Methods from best to worst; `a < b`: resolved (w1_ratio: the 95 % bootstrap intervals do not "
-             "overlap, a conservative test; pour_error_pct: Wilcoxon signed-rank significant after Holm), "
+             "Methods from best to worst; `a < b`: resolved (w1_ratio: the 95 % intervals do not "
+             "overlap, a conservative test; pour_error_pct: Wilcoxon signed-rank significant after Holm, and for "
+             "a method with several seeds the intervals, which carry the seeds' spread, do not overlap), "
              "`a ≈ b`: not resolved.  Only neighbours are compared: in `a ≈ b ≈ c`, a and c may still differ.",
              ""]
     for metric in ("w1_ratio", "pour_error_pct"):
