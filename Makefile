@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results test lint bench figures diagnosis clean
+.PHONY: setup run results full robustness test lint bench figures diagnosis clean
 
 # TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
 # that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
@@ -29,6 +29,17 @@ run: $(STAMP)
 # regenerate the committed results (results/default, paper_figs) after a change
 results: $(STAMP)
 	$(BIN)/pourbench run --out results/default --figures paper_figs --profile
+
+# the full protocol (3 folds per split; hours on 2 cores, see README "Where the time goes")
+full: $(STAMP)
+	$(BIN)/pourbench run --config protocols/full.toml --out results/full
+
+# the default protocol on lab draws 0 and 1 (lab 0 resumes from a copy of results/default's
+# jobs where they are there): rank agreement in results/robustness, rank plots in paper_figs
+robustness: $(STAMP)
+	mkdir -p results/robustness/lab-0
+	[ -d results/robustness/lab-0/jobs ] || cp -r results/default/jobs results/robustness/lab-0/
+	$(BIN)/pourbench robustness --lab-seeds 0,1 --out results/robustness --figures paper_figs
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile

@@ -21,7 +21,8 @@ from ._records import SCHEMA_VERSION, UNITS, JobRecord, job_files, load_records,
 from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
 from ._robustness import rank_agreement, robustness_markdown, run_robustness
 from ._stats import (cell_intervals, holm, orderings_markdown, paired_tests, plot_critical_difference, rank_dominance,
-                     rank_test, significance_markdown, split_orderings, summary_markdown, w1_intervals)
+                     rank_test, resolved_pairs, significance_markdown, split_orderings, summary_markdown,
+                     w1_intervals)
 from ._scores import N_BINS, bootstrap_w1_ratio, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
 from ._compare import TOLERANCES, Comparison, compare_results
 from ._runfile import RunConfig, UsageError, build_config, parse_value, read_run_file
@@ -48,6 +49,7 @@ __all__ = [
     "rank_agreement", "robustness_markdown", "run_robustness",
     "cell_intervals", "paired_tests", "rank_test", "holm", "plot_critical_difference", "significance_markdown",
     "rank_dominance", "split_orderings", "summary_markdown", "orderings_markdown", "w1_intervals",
+    "resolved_pairs",
     # results: records, report, figures
     "JobRecord", "SCHEMA_VERSION", "UNITS", "read_job", "write_job", "load_records", "job_files",
     "summary_frame", "report_markdown", "write_outputs", "time_breakdown", "REPORT_METRICS", "make_figures",

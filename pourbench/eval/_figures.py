@@ -76,9 +76,10 @@ DIGEST_FILE = ".records_digest"
 
 
 def records_digest(records: list[JobRecord]) -> str:
-    """What the figures depend on: the records (a key fixes a record's content) and this
-    module's code."""
+    """What the figures depend on: the records (a key fixes a record's content) and the
+    code that draws them (this module and the statistics of ``_stats``)."""
     h = hashlib.sha256(Path(__file__).read_bytes())
+    h.update((Path(__file__).parent / "_stats.py").read_bytes())
     for key in sorted(r.key for r in records):
         h.update(key.encode())
     return h.hexdigest()[:16]

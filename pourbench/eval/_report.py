@@ -80,7 +80,9 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "for the per-trial metrics (pour_error_pct, paired_dtw) `value [low, high]`, a 95% bootstrap "
                   "interval over the test trials (same trials for every seed, the statistic averaged over seeds); "
                   "w1_ratio `value [low, high]` where the jobs recorded their bootstrap (pairs resampled "
-                  "consistently; bounds averaged over seeds).",
+                  "consistently; bounds averaged over seeds).  Both are widened on each side by the half-width of "
+                  "the t-interval of the cell's job values (seeds x folds; 0 for one job), so a method whose seeds "
+                  "disagree has a wide interval.",
                   "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
                   "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
                   "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "

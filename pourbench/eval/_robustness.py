@@ -25,7 +25,7 @@ from scipy import stats
 
 from ..data import SPLITS
 from ._records import JobRecord
-from ._stats import PER_TRIAL, paired_tests, w1_intervals
+from ._stats import PER_TRIAL, resolved_pairs, w1_intervals
 
 
 def cell_means(records: list[JobRecord], metric: str) -> dict:
@@ -68,19 +68,15 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
 
 
 def _resolved_pairs(records: list[JobRecord], metric: str, split: str) -> set | None:
-    """The pairs of methods (frozensets) one draw resolves on ``split``; ``None`` where the
-    metric has no intervals (w1_ratio: bootstrap intervals that do not overlap; per-trial
-    metrics: Wilcoxon-Holm significant)."""
+    """The pairs of methods (frozensets) one draw resolves on ``split``, by the report's
+    criterion (:func:`~pourbench.eval._stats.resolved_pairs`); ``None`` where the metric
+    has no intervals."""
     if metric == "w1_ratio":
-        cells = {m: (lo, hi) for (m, sp), (_, lo, hi) in w1_intervals(records).items() if sp == split}
-        if not cells:
+        if not any(sp == split for _, sp in w1_intervals(records)):
             return None
-        return {frozenset((a, b)) for a, b in itertools.combinations(cells, 2)
-                if cells[a][1] < cells[b][0] or cells[b][1] < cells[a][0]}
-    if metric in PER_TRIAL:
-        return {frozenset((r["a"], r["b"])) for r in paired_tests(records, metric)
-                if r["split"] == split and r["significant"]}
-    return None
+    elif metric not in PER_TRIAL:
+        return None
+    return resolved_pairs(records, metric).get(split, set())
 
 
 def robustness_markdown(result: dict) -> str:

@@ -212,50 +212,56 @@ def rank_dominance(result: dict) -> list[tuple[list[str], list[str]]]:
     return [(better, list(worse)) for worse, better in groups.items()]
 
 
-def split_orderings(records: list[JobRecord], metric: str) -> dict:
-    """Per split, the methods ordered by ``metric`` (lower first) with, for each pair of
-    neighbours, whether the data resolve their order.
+def resolved_pairs(records: list[JobRecord], metric: str) -> dict:
+    """``split -> {frozenset((a, b)), ...}``: the pairs of methods whose order by
+    ``metric`` the data resolve (the criterion of the report's *orderings per split*).
 
-    ``w1_ratio`` (a set-level score): resolved where the two cells' bootstrap intervals
-    (:func:`w1_intervals`) do not overlap, a conservative criterion.  Per-trial metrics:
-    resolved where :func:`paired_tests` (Wilcoxon, Holm within the split) finds the pair
-    significant and the median paired difference points the way of the ordering (where
-    the two disagree the order is not resolved); the test is on each trial's mean over
-    seeds, so it conditions on the seeds drawn, and where either cell has several jobs
-    (seeds, folds) their intervals, which carry the seeds' spread, must not overlap too.
-    Returns ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour
-    pair); cells without an interval are left out of the W1 ordering.
+    ``w1_ratio`` (a set-level score): the two cells' intervals (:func:`w1_intervals`) do
+    not overlap, a conservative criterion; cells without an interval take no part.
+    Per-trial metrics: :func:`paired_tests` (Wilcoxon, Holm within the split) finds the
+    pair significant and the median paired difference points the way of the cells'
+    order (where the two disagree the order is not resolved); the test is on each
+    trial's mean over seeds, so it conditions on the seeds drawn, and where either cell
+    has several jobs (seeds, folds) their intervals, which carry the seeds' spread, must
+    not overlap too.
     """
-    out = {}
+    out = defaultdict(set)
     if metric == "w1_ratio":
         cells = w1_intervals(records)
-        for sp in SPLITS:
-            here = sorted((v[0], m, v[1], v[2]) for (m, s), v in cells.items() if s == sp)
-            if here:
-                flags = [a[3] < b[2] for a, b in zip(here, here[1:])]
-                out[sp] = ([(m, v) for v, m, _, _ in here], flags)
-        return out
+        for (a, sp), (_, la, ha) in cells.items():
+            for (b, sp2), (_, lb, hb) in cells.items():
+                if sp2 == sp and a < b and (ha < lb or hb < la):
+                    out[sp].add(frozenset((a, b)))
+        return dict(out)
     cells = cell_intervals(records, metric)
-    # (split, better, worse) -> significant with the paired differences pointing the same way
-    agree = {}
-    for r in paired_tests(records, metric):
-        better, worse = (r["a"], r["b"]) if r["median_diff"] < 0 else (r["b"], r["a"])
-        agree[r["split"], better, worse] = r["significant"] and r["median_diff"] != 0
     n_jobs = defaultdict(int)
     for r in records:
         n_jobs[r.method, r.split] += 1
+    for r in paired_tests(records, metric):
+        sp, a, b = r["split"], r["a"], r["b"]
+        if not r["significant"] or r["median_diff"] == 0 or (a, sp) not in cells or (b, sp) not in cells:
+            continue
+        better, worse = (a, b) if r["median_diff"] < 0 else (b, a)
+        if cells[better, sp][0] > cells[worse, sp][0]:
+            continue
+        if (n_jobs[a, sp] > 1 or n_jobs[b, sp] > 1) and not cells[better, sp][2] < cells[worse, sp][1]:
+            continue
+        out[sp].add(frozenset((a, b)))
+    return dict(out)
 
-    def resolved(sp, a, b):
-        if not agree.get((sp, a, b), False):
-            return False
-        if n_jobs[a, sp] > 1 or n_jobs[b, sp] > 1:  # the test conditions on the seeds: the spread must not overturn it
-            return cells[a, sp][2] < cells[b, sp][1]
-        return True
 
+def split_orderings(records: list[JobRecord], metric: str) -> dict:
+    """Per split, the methods ordered by ``metric`` (lower first) with, for each pair of
+    neighbours, whether the data resolve their order (:func:`resolved_pairs`).  Returns
+    ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour pair);
+    cells without an interval are left out of the W1 ordering."""
+    cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric)
+    resolved = resolved_pairs(records, metric)
+    out = {}
     for sp in SPLITS:
         here = sorted((v[0], m) for (m, s), v in cells.items() if s == sp)
         if here:
-            flags = [resolved(sp, a[1], b[1]) for a, b in zip(here, here[1:])]
+            flags = [frozenset((a, b)) in resolved.get(sp, set()) for (_, a), (_, b) in zip(here, here[1:])]
             out[sp] = ([(m, v) for v, m in here], flags)
     return out
 
