@@ -201,3 +201,13 @@ def test_a_paired_difference_the_seeds_overturn_is_not_resolved():
     # the same mean difference from seeds that agree is resolved
     agree = [_rec("steady", "cup", s, base - 6.0, base, 0.1) for s in range(3)] + recs[-1:]
     assert split_orderings(agree, "pour_error_pct")["cup"][1] == [True]
+
+
+def test_resolved_pairs_cover_every_pair_not_only_neighbours():
+    from pourbench.eval import resolved_pairs, split_orderings
+
+    recs = [_rec(m, "cup", 0, [1.0, 2.0], [1.0, 1.0], w) for m, w in (("a", 0.1), ("b", 0.3), ("c", 0.45))]
+    for r, iv in zip(recs, ([0.05, 0.2], [0.15, 0.5], [0.3, 0.6])):
+        r.extra = {"intervals": {"w1_ratio": iv}}
+    assert resolved_pairs(recs, "w1_ratio") == {"cup": {frozenset(("a", "c"))}}
+    assert split_orderings(recs, "w1_ratio")["cup"][1] == [False, False]  # a ≈ b ≈ c, yet a < c
