@@ -37,6 +37,15 @@ def test_run_writes_summary_and_report(bench_data, tmp_path):
         assert (df.metric == m).sum() == 6
     report = (tmp_path / "r" / "report.md").read_text()
     assert "| knn |" in report and "w1_ratio" in report
+    # every cell of every metric table carries an interval
+    from pourbench.eval import REPORT_METRICS
+
+    tables = [b for b in report.split("\n## ")[1:] if b.split(" ", 1)[0] in REPORT_METRICS]
+    assert len(tables) == len(REPORT_METRICS)
+    for block in tables:
+        rows = [ln for ln in block.splitlines() if ln.startswith("| ") and not ln.startswith("| method")]
+        cells = [c for row in rows for c in row.split("|")[2:-1]]
+        assert len(cells) == 2 * 3 and all(" [" in c and c.strip().endswith("]") for c in cells), block
     # figures go where they are asked for, never a second copy in the results directory
     assert (tmp_path / "figs" / "heatmap_w1_ratio.png").exists()
     assert not list((tmp_path / "r").rglob("*.png"))

@@ -211,3 +211,22 @@ def test_resolved_pairs_cover_every_pair_not_only_neighbours():
         r.extra = {"intervals": {"w1_ratio": iv}}
     assert resolved_pairs(recs, "w1_ratio") == {"cup": {frozenset(("a", "c"))}}
     assert split_orderings(recs, "w1_ratio")["cup"][1] == [False, False]  # a ≈ b ≈ c, yet a < c
+
+
+def test_mean_metrics_bootstrap_their_trial_mean():
+    stopped = np.array([1.0] * 30 + [0.0] * 10)
+    recs = [_rec("a", "cup", 0, [5.0] * 40, [1.0] * 40, 0.1), _rec("b", "cup", 0, [5.0] * 40, [1.0] * 40, 0.1)]
+    recs[0].per_trial["stopped"] = list(stopped)
+    recs[1].per_trial["stopped"] = [1.0] * 40
+    ci = cell_intervals(recs, "stopped")
+    est, lo, hi = ci["a", "cup"]
+    assert est == pytest.approx(0.75) and lo < 0.75 < hi
+    se = np.sqrt(0.75 * 0.25 / 40)  # the binomial standard error the bootstrap should approach
+    assert hi - lo == pytest.approx(2 * 1.96 * se, rel=0.2)
+    assert ci["b", "cup"] == (1.0, 1.0, 1.0)
+    # seeds that disagree widen a fraction's interval, but never past [0, 1]
+    recs = [_rec("c", "cup", s, [5.0] * 40, [1.0] * 40, 0.1) for s in range(3)]
+    for r, p in zip(recs, (0.1, 0.9, 0.95)):
+        r.per_trial["stopped"] = [1.0] * int(40 * p) + [0.0] * (40 - int(40 * p))
+    est, lo, hi = cell_intervals(recs, "stopped")["c", "cup"]
+    assert (lo, hi) == (0.0, 1.0) and est == pytest.approx((4 + 36 + 38) / 120)

@@ -13,11 +13,13 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
-from ._stats import PER_TRIAL, cell_intervals, orderings_markdown, significance_markdown, summary_markdown, w1_intervals
+from ._stats import (TRIAL_STATISTICS, cell_intervals, orderings_markdown, significance_markdown, summary_markdown,
+                     w1_intervals)
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
-REPORT_METRICS = ("w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped",
-                  "stopped_tilted", "cut", "out_of_range")
+# every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
+REPORT_METRICS = ("w1_ratio", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped", "stopped_tilted",
+                  "cut", "out_of_range")
 
 
 def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
@@ -78,13 +80,15 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         # report must depend on the results alone (the command prints the time)
         lines += ["", "Cells: one value per job; `mean ± 95% CI` (t) over folds and seeds where there are several; "
                   "for the per-trial metrics (pour_error_pct, paired_dtw) `value [low, high]`, a 95% bootstrap "
-                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds); "
+                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds; "
+                  "also for spill_ml, success and the rollout endings, means over the trials); "
                   "w1_ratio `value [low, high]` where the jobs recorded their bootstrap (pairs resampled "
                   "consistently; bounds averaged over seeds).  Both are widened on each side by the half-width of "
                   "the t-interval of the cell's job values (seeds x folds; 0 for one job), so a method whose seeds "
                   "disagree has a wide interval.",
                   "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
-                  "jsd: Jensen-Shannon distance on the common bins (bits); ks: Kolmogorov-Smirnov statistic; "
+                  "jsd (Jensen-Shannon distance on the common bins, bits) and ks (Kolmogorov-Smirnov statistic), "
+                  "other distances between h1 and h2, are in summary.csv (no interval: not bootstrapped); "
                   "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
                   "pour_error_pct: median |poured - demonstrated| (%); spill_ml: mean spill (mL); "
                   "success: fraction within 10 % and without spill; stopped: fraction whose own stop fired with theta "
@@ -98,7 +102,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]
             boot = None
-            if records and metric in PER_TRIAL:
+            if records and metric in TRIAL_STATISTICS:
                 boot = cell_intervals(records, metric)
             elif records and metric == "w1_ratio":
                 boot = w1_intervals(records) or None

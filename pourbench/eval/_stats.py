@@ -39,7 +39,12 @@ from scipy import stats
 from ..data import SPLITS
 from ._records import JobRecord
 
-PER_TRIAL = {"pour_error_pct": "pour_error_pct", "paired_dtw": "paired_dtw"}
+PER_TRIAL = {"pour_error_pct": "pour_error_pct", "paired_dtw": "paired_dtw"}  # the paired tests' metrics
+# every metric a job computes from per-trial values, with its statistic over the trials:
+# the test-trial bootstrap of cell_intervals resamples these
+TRIAL_STATISTICS = {"pour_error_pct": "median_abs", "paired_dtw": "median", "spill_ml": "mean", "success": "mean",
+                    "stopped": "mean", "stopped_tilted": "mean", "cut": "mean", "out_of_range": "mean"}
+FRACTIONS = {"success", "stopped", "stopped_tilted", "cut", "out_of_range"}  # their intervals stay within [0, 1]
 N_BOOT = 2000
 ALPHA = 0.05
 # Studentised range / sqrt(2) at alpha 0.05 for k = 2..10 methods (Demšar 2006, table 5)
@@ -48,7 +53,12 @@ NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.
 
 
 def _per_trial(rec: JobRecord, metric: str) -> np.ndarray:
-    return np.abs(np.asarray(rec.per_trial[PER_TRIAL[metric]], float))
+    values = np.asarray(rec.per_trial[metric], float)
+    return np.abs(values) if TRIAL_STATISTICS[metric] == "median_abs" else values
+
+
+def _statistic(metric: str):
+    return np.mean if TRIAL_STATISTICS[metric] == "mean" else np.median
 
 
 def _grouped(records):
@@ -71,27 +81,31 @@ def _jobs_half_width(values) -> float:
 
 
 def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, seed: int = 0) -> dict:
-    """``(method, split) -> (estimate, low, high)`` of the median of ``metric`` per trial
-    (see the module docstring): the test-trial bootstrap of the seed mean (folds of a
-    split pooled by averaging their bootstraps), widened by the jobs' t half-width."""
+    """``(method, split) -> (estimate, low, high)`` of a per-trial ``metric`` (one of
+    ``TRIAL_STATISTICS``: the median absolute pour error, the median paired DTW, the mean
+    of spill, success and the rollout endings; see the module docstring): the test-trial
+    bootstrap of the seed mean (folds of a split pooled by averaging their bootstraps),
+    widened by the jobs' t half-width."""
     groups = _grouped(records)
     by_cell = defaultdict(list)
     job_values = defaultdict(list)
+    stat = _statistic(metric)
     for (m, sp, fold), seeds in groups.items():
         mats = np.array([_per_trial(r, metric) for _, r in sorted(seeds.items())])  # (n_seeds, n_trials)
         rng = np.random.default_rng([seed, SPLITS.index(sp) if sp in SPLITS else 99, len(fold)])
         n = mats.shape[1]
         idx = rng.integers(0, n, size=(n_boot, n))
-        boot = np.median(mats[:, idx], axis=2).mean(0)  # (n_boot,)
-        by_cell[m, sp].append((float(np.median(mats, axis=1).mean()), boot))
-        job_values[m, sp] += list(np.median(mats, axis=1))
+        boot = stat(mats[:, idx], axis=2).mean(0)  # (n_boot,)
+        by_cell[m, sp].append((float(stat(mats, axis=1).mean()), boot))
+        job_values[m, sp] += list(stat(mats, axis=1))
     out = {}
     for key, parts in by_cell.items():
         est = float(np.mean([p[0] for p in parts]))
         boot = np.mean([p[1] for p in parts], axis=0)
         lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
         h = _jobs_half_width(job_values[key])
-        out[key] = (est, max(float(lo) - h, 0.0), float(hi) + h)
+        top = 1.0 if metric in FRACTIONS else np.inf
+        out[key] = (est, max(float(lo) - h, 0.0), min(float(hi) + h, top))
     return out
 
 
