@@ -13,8 +13,8 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
-from ._stats import (TRIAL_STATISTICS, cell_intervals, orderings_markdown, significance_markdown, summary_markdown,
-                     w1_intervals)
+from ._stats import (PER_TRIAL, TRIAL_STATISTICS, cell_intervals, orderings_markdown, paired_tests,
+                     significance_markdown, summary_markdown, w1_intervals)
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 # every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
@@ -95,17 +95,18 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "within 3 deg of theta_1; stopped_tilted: fired anywhere else (a method's own time limit "
                   "included); cut: reached T_max (the three sum to 1); out_of_range: fraction that left "
                   "[-5 deg, the training demos' largest angle + 10 deg].", ""]
+        # the intervals and paired tests every section below uses, computed once
+        intervals, tests = {}, {}
         if records:
-            lines += summary_markdown(records)
+            intervals = {m: cell_intervals(records, m) for m in REPORT_METRICS if m in TRIAL_STATISTICS}
+            intervals["w1_ratio"] = w1_intervals(records)
+            tests = {m: paired_tests(records, m) for m in PER_TRIAL}
+            lines += summary_markdown(records, tests)
         methods = list(dict.fromkeys(df.method))
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]
-            boot = None
-            if records and metric in TRIAL_STATISTICS:
-                boot = cell_intervals(records, metric)
-            elif records and metric == "w1_ratio":
-                boot = w1_intervals(records) or None
+            boot = intervals.get(metric) or None
             lines += [f"## {metric} ({sub.unit.iloc[0] if len(sub) else ''})", "",
                       "| method | " + " | ".join(splits) + " |", "|---" * (len(splits) + 1) + "|"]
             for m in methods:
@@ -121,8 +122,8 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
             lines.append("")
         lines += per_seed_tables(df, splits)
         if records:
-            lines += orderings_markdown(records)
-            lines += significance_markdown(records)
+            lines += orderings_markdown(records, intervals, tests)
+            lines += significance_markdown(records, tests)
     if failed:
         lines += ["## failed jobs", ""]
         for r in failed:

@@ -42,6 +42,7 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
     pairs ``(better, worse)`` ordered the same way on every draw."""
     means = {seed: cell_means(recs, metric) for seed, recs in runs.items()}
     seeds = sorted(means)
+    by_draw = {k: _resolved_pairs(runs[k], metric) for k in seeds}  # once per draw, every split
     per_split, holds = {}, {}
     for sp in SPLITS:
         methods = sorted(set.intersection(*({m for (m, s) in means[k] if s == sp} for k in seeds)))
@@ -55,7 +56,7 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
                          "means": {k: {m: means[k][m, sp] for m in methods} for k in seeds}}
         holds[sp] = [(x, y) for x, y in itertools.permutations(methods, 2)
                      if all(means[k][x, sp] < means[k][y, sp] for k in seeds)]
-        resolved = {k: _resolved_pairs(runs[k], metric, sp) for k in seeds}
+        resolved = {k: None if by_draw[k] is None else by_draw[k].get(sp, set()) for k in seeds}
         flipped = [(x, y) for x, y in itertools.combinations(methods, 2)
                    if (x, y) not in holds[sp] and (y, x) not in holds[sp]]
         per_split[sp]["flipped"] = flipped
@@ -67,16 +68,16 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
     return {"metric": metric, "lab_seeds": seeds, "per_split": per_split, "median_tau": med, "holds": holds}
 
 
-def _resolved_pairs(records: list[JobRecord], metric: str, split: str) -> set | None:
-    """The pairs of methods (frozensets) one draw resolves on ``split``, by the report's
-    criterion (:func:`~pourbench.eval._stats.resolved_pairs`); ``None`` where the metric
-    has no intervals."""
+def _resolved_pairs(records: list[JobRecord], metric: str) -> dict | None:
+    """``split -> pairs`` (frozensets) one draw resolves, by the report's criterion
+    (:func:`~pourbench.eval._stats.resolved_pairs`); ``None`` where the metric has no
+    intervals."""
     if metric == "w1_ratio":
-        if not any(sp == split for _, sp in w1_intervals(records)):
+        if not w1_intervals(records):
             return None
     elif metric not in PER_TRIAL:
         return None
-    return resolved_pairs(records, metric).get(split, set())
+    return resolved_pairs(records, metric)
 
 
 def robustness_markdown(result: dict) -> str:

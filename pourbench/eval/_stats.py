@@ -226,7 +226,8 @@ def rank_dominance(result: dict) -> list[tuple[list[str], list[str]]]:
     return [(better, list(worse)) for worse, better in groups.items()]
 
 
-def resolved_pairs(records: list[JobRecord], metric: str) -> dict:
+def resolved_pairs(records: list[JobRecord], metric: str, cells: dict | None = None,
+                   tests: list | None = None) -> dict:
     """``split -> {frozenset((a, b)), ...}``: the pairs of methods whose order by
     ``metric`` the data resolve (the criterion of the report's *orderings per split*).
 
@@ -237,21 +238,22 @@ def resolved_pairs(records: list[JobRecord], metric: str) -> dict:
     order (where the two disagree the order is not resolved); the test is on each
     trial's mean over seeds, so it conditions on the seeds drawn, and where either cell
     has several jobs (seeds, folds) their intervals, which carry the seeds' spread, must
-    not overlap too.
+    not overlap too.  ``cells``, ``tests``: the metric's intervals and :func:`paired_tests`
+    rows where the caller has them already.
     """
     out = defaultdict(set)
     if metric == "w1_ratio":
-        cells = w1_intervals(records)
+        cells = cells if cells is not None else w1_intervals(records)
         for (a, sp), (_, la, ha) in cells.items():
             for (b, sp2), (_, lb, hb) in cells.items():
                 if sp2 == sp and a < b and (ha < lb or hb < la):
                     out[sp].add(frozenset((a, b)))
         return dict(out)
-    cells = cell_intervals(records, metric)
+    cells = cells if cells is not None else cell_intervals(records, metric)
     n_jobs = defaultdict(int)
     for r in records:
         n_jobs[r.method, r.split] += 1
-    for r in paired_tests(records, metric):
+    for r in tests if tests is not None else paired_tests(records, metric):
         sp, a, b = r["split"], r["a"], r["b"]
         if not r["significant"] or r["median_diff"] == 0 or (a, sp) not in cells or (b, sp) not in cells:
             continue
@@ -264,13 +266,15 @@ def resolved_pairs(records: list[JobRecord], metric: str) -> dict:
     return dict(out)
 
 
-def split_orderings(records: list[JobRecord], metric: str) -> dict:
+def split_orderings(records: list[JobRecord], metric: str, cells: dict | None = None,
+                    tests: list | None = None) -> dict:
     """Per split, the methods ordered by ``metric`` (lower first) with, for each pair of
     neighbours, whether the data resolve their order (:func:`resolved_pairs`).  Returns
     ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour pair);
     cells without an interval are left out of the W1 ordering."""
-    cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric)
-    resolved = resolved_pairs(records, metric)
+    if cells is None:
+        cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric)
+    resolved = resolved_pairs(records, metric, cells, tests)
     out = {}
     for sp in SPLITS:
         here = sorted((v[0], m) for (m, s), v in cells.items() if s == sp)
@@ -287,8 +291,10 @@ def _ordering_text(ordered, flags) -> str:
     return text
 
 
-def summary_markdown(records: list[JobRecord]) -> list[str]:
-    """The report's summary: the differences that are significant, and only those."""
+def summary_markdown(records: list[JobRecord], tests: dict | None = None) -> list[str]:
+    """The report's summary: the differences that are significant, and only those.
+    ``tests``: metric -> :func:`paired_tests` rows, where the caller has them."""
+    tests = tests or {}
     phrases = []
     n_blocks = 0
     for metric, label in (("w1_ratio", "W1-ratio"), ("pour_error_pct", "pour error")):
@@ -312,7 +318,7 @@ def summary_markdown(records: list[JobRecord]) -> list[str]:
              "tests resolve are marked in *orderings per split*.", ""]
     n_sig = {}
     for metric in ("pour_error_pct", "paired_dtw"):
-        rows = paired_tests(records, metric)
+        rows = tests[metric] if metric in tests else paired_tests(records, metric)
         n_sig[metric] = (sum(r["significant"] for r in rows), len(rows))
     lines += [f"Per split (Wilcoxon signed-rank, Holm): {n_sig['pour_error_pct'][0]} of {n_sig['pour_error_pct'][1]} "
               f"method pairs differ significantly in pour error and {n_sig['paired_dtw'][0]} of "
@@ -320,8 +326,12 @@ def summary_markdown(records: list[JobRecord]) -> list[str]:
     return lines
 
 
-def orderings_markdown(records: list[JobRecord]) -> list[str]:
-    """Per split, the methods in order with ``<`` where the order is resolved and ``≈`` where not."""
+def orderings_markdown(records: list[JobRecord], intervals: dict | None = None,
+                       tests: dict | None = None) -> list[str]:
+    """Per split, the methods in order with ``<`` where the order is resolved and ``≈``
+    where not.  ``intervals``, ``tests``: metric -> intervals / :func:`paired_tests` rows,
+    where the caller has them."""
+    intervals, tests = intervals or {}, tests or {}
     lines = ["## orderings per split", "",
              "Methods from best to worst; `a < b`: resolved (w1_ratio: the 95 % intervals do not "
              "overlap, a conservative test; pour_error_pct: Wilcoxon signed-rank significant after Holm, and for "
@@ -329,7 +339,7 @@ def orderings_markdown(records: list[JobRecord]) -> list[str]:
              "`a ≈ b`: not resolved.  Only neighbours are compared: in `a ≈ b ≈ c`, a and c may still differ.",
              ""]
     for metric in ("w1_ratio", "pour_error_pct"):
-        orders = split_orderings(records, metric)
+        orders = split_orderings(records, metric, intervals.get(metric), tests.get(metric))
         if not orders:
             continue
         lines += [f"### {metric}", "", "| split | ordering | resolved neighbour pairs |", "|---|---|---|"]
@@ -376,8 +386,10 @@ def plot_critical_difference(result: dict, path, title: str) -> None:
     plt.close(fig)
 
 
-def significance_markdown(records: list[JobRecord]) -> list[str]:
-    """The report's significance section (lines of Markdown)."""
+def significance_markdown(records: list[JobRecord], tests: dict | None = None) -> list[str]:
+    """The report's significance section (lines of Markdown); ``tests``: metric ->
+    :func:`paired_tests` rows, where the caller has them."""
+    tests = tests or {}
     lines = ["## significance", "",
              "Average ranks over the (split, fold) blocks (1 = best; a method's value in a block is its mean "
              "over seeds), Friedman test and Nemenyi critical difference at alpha 0.05 (Demšar 2006).  The "
@@ -394,7 +406,7 @@ def significance_markdown(records: list[JobRecord]) -> list[str]:
     lines += ["", "Per split, Wilcoxon signed-rank on per-trial values (mean over seeds), Holm-adjusted over the "
               "pairs of the split: the pairs whose difference is significant (alpha 0.05), better one first.", ""]
     for metric in ("pour_error_pct", "paired_dtw"):
-        rows = paired_tests(records, metric)
+        rows = tests[metric] if metric in tests else paired_tests(records, metric)
         lines += [f"### {metric}", "", "| split | significant pairs (better < worse) | unresolved pairs |",
                   "|---|---|---|"]
         for sp in [s for s in SPLITS if any(r["split"] == s for r in rows)]:
