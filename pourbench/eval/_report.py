@@ -46,15 +46,30 @@ def _cell(values):
     return f"{values.mean():.3g} ± {half:.2g}"
 
 
-def per_seed_tables(df: pd.DataFrame, splits: list) -> list[str]:
+def _seed_intervals(records: list[JobRecord], methods: list, metric: str) -> dict:
+    """``(method, seed, split) -> (value, low, high)``: each seed's own interval (the
+    test-trial bootstrap, or the job's W1 bootstrap), as in the main tables."""
+    out = {}
+    for seed in sorted({r.seed for r in records}):
+        recs = [r for r in records if r.seed == seed and r.method in methods]
+        cells = w1_intervals(recs) if metric == "w1_ratio" else cell_intervals(recs, metric) \
+            if metric in TRIAL_STATISTICS else {}
+        out.update({(m, seed, sp): v for (m, sp), v in cells.items()})
+    return out
+
+
+def per_seed_tables(df: pd.DataFrame, splits: list, records: list[JobRecord] | None = None) -> list[str]:
     """Markdown lines: for each method run with several seeds, its value per seed and split
-    (a fold's value; the mean over folds where there are several)."""
+    (a fold's value; the mean over folds where there are several), with each seed's
+    interval where ``records`` are given."""
     multi = [m for m in dict.fromkeys(df.method) if df[df.method == m].seed.nunique() > 1]
     if not multi:
         return []
     lines = ["## per seed", "", "Methods run with several seeds: each seed's value (mean over folds where there "
-             "are several); the spread between seeds is the variance of the method's training.", ""]
+             "are several) with that seed's own 95 % interval over the test trials; the spread between seeds "
+             "is the variance of the method's training.", ""]
     for metric in PER_SEED_METRICS:
+        seed_iv = _seed_intervals(records, multi, metric) if records else {}
         sub = df[(df.metric == metric) & df.method.isin(multi)]
         lines += [f"### {metric}", "", "| method | seed | " + " | ".join(splits) + " |",
                   "|---|---" + "|---" * len(splits) + "|"]
@@ -63,7 +78,11 @@ def per_seed_tables(df: pd.DataFrame, splits: list) -> list[str]:
                 cells = []
                 for sp in splits:
                     v = sub[(sub.method == m) & (sub.split == sp) & (sub.seed == seed)].value
-                    cells.append(f"{v.mean():.3g}" if len(v) else "—")
+                    if (m, seed, sp) in seed_iv:
+                        est, lo, hi = seed_iv[m, seed, sp]
+                        cells.append(f"{est:.3g} [{lo:.3g}, {hi:.3g}]")
+                    else:
+                        cells.append(f"{v.mean():.3g}" if len(v) else "—")
                 lines.append(f"| {m} | {seed} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
@@ -120,7 +139,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                         cells.append(_cell(v) if len(v) else "—")
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
-        lines += per_seed_tables(df, splits)
+        lines += per_seed_tables(df, splits, records)
         if records:
             lines += orderings_markdown(records, intervals, tests)
             lines += significance_markdown(records, tests)
