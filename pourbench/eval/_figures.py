@@ -11,7 +11,7 @@ import pandas as pd
 
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
-from ._stats import TRIAL_STATISTICS, cell_intervals, plot_critical_difference, rank_test, w1_intervals
+from ._stats import metric_intervals, plot_critical_difference, rank_test
 from ._records import JobRecord
 
 SPLIT_TITLES = {
@@ -209,8 +209,7 @@ def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None
     (W1-ratio: the jobs' bootstrap; per-trial metrics: the bootstrap over test trials).
     W1-ratio on a log axis (it spans orders of magnitude).  Returns False (and draws
     nothing) where no cell has an interval."""
-    cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric) \
-        if metric in TRIAL_STATISTICS else {}
+    cells = metric_intervals(records, metric)
     if not cells:
         return False
     plt, _ = _plt()

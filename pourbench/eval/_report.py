@@ -13,8 +13,8 @@ from scipy import stats
 from .._utils import atomic_write_text
 from ..data import SPLITS
 from ._records import JobRecord, load_records
-from ._stats import (PER_TRIAL, TRIAL_STATISTICS, cell_intervals, orderings_markdown, paired_tests,
-                     significance_markdown, summary_markdown, w1_intervals)
+from ._stats import (PER_TRIAL, metric_intervals, orderings_markdown, paired_tests, significance_markdown,
+                     summary_markdown)
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 # every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
@@ -52,8 +52,7 @@ def _seed_intervals(records: list[JobRecord], methods: list, metric: str) -> dic
     out = {}
     for seed in sorted({r.seed for r in records}):
         recs = [r for r in records if r.seed == seed and r.method in methods]
-        cells = w1_intervals(recs) if metric == "w1_ratio" else cell_intervals(recs, metric) \
-            if metric in TRIAL_STATISTICS else {}
+        cells = metric_intervals(recs, metric)
         out.update({(m, seed, sp): v for (m, sp), v in cells.items()})
     return out
 
@@ -117,8 +116,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         # the intervals and paired tests every section below uses, computed once
         intervals, tests = {}, {}
         if records:
-            intervals = {m: cell_intervals(records, m) for m in REPORT_METRICS if m in TRIAL_STATISTICS}
-            intervals["w1_ratio"] = w1_intervals(records)
+            intervals = {m: metric_intervals(records, m) for m in REPORT_METRICS}
             tests = {m: paired_tests(records, m) for m in PER_TRIAL}
             lines += summary_markdown(records, tests)
         methods = list(dict.fromkeys(df.method))

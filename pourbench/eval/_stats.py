@@ -128,6 +128,14 @@ def w1_intervals(records: list[JobRecord]) -> dict:
     return out
 
 
+def metric_intervals(records: list[JobRecord], metric: str) -> dict:
+    """``(method, split) -> (value, low, high)`` for any metric that has intervals
+    (:func:`w1_intervals` or :func:`cell_intervals`); ``{}`` for one that has none."""
+    if metric == "w1_ratio":
+        return w1_intervals(records)
+    return cell_intervals(records, metric) if metric in TRIAL_STATISTICS else {}
+
+
 def holm(p_values) -> np.ndarray:
     """Holm's step-down adjusted p-values (same order as given)."""
     p = np.asarray(p_values, float)
@@ -273,7 +281,7 @@ def split_orderings(records: list[JobRecord], metric: str, cells: dict | None = 
     ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour pair);
     cells without an interval are left out of the W1 ordering."""
     if cells is None:
-        cells = w1_intervals(records) if metric == "w1_ratio" else cell_intervals(records, metric)
+        cells = metric_intervals(records, metric)
     resolved = resolved_pairs(records, metric, cells, tests)
     out = {}
     for sp in SPLITS:
