@@ -7,7 +7,7 @@ same run.
 
 import time
 
-from pourbench.data import simulate_lab
+from pourbench.lab import simulate_lab
 
 
 def _timed(**kw):

@@ -11,7 +11,8 @@ import time
 
 import torch
 
-from pourbench.data import split, synthetic_dataset
+from pourbench.data import split
+from pourbench.lab import synthetic_dataset
 from pourbench.eval import DEFAULT_METHODS
 from pourbench.methods import get_method, rollout
 from pourbench.sim import PhysicsEnv

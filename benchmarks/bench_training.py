@@ -22,7 +22,8 @@ import time
 
 import torch
 
-from pourbench.data import default_fold, split, synthetic_dataset
+from pourbench.data import default_fold, split
+from pourbench.lab import synthetic_dataset
 from pourbench.methods import PRESETS, ForceModel, LSTMGenerator, SequenceScaling, train_networks
 
 

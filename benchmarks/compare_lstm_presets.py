@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pourbench.data import split, synthetic_dataset
+from pourbench.data import split
+from pourbench.lab import synthetic_dataset
 from pourbench.eval import dtw_matrix
 from pourbench.eval import outcome
 from pourbench.eval import h1_distances, histogram_scores

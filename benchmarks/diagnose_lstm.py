@@ -72,7 +72,8 @@ def closed_loop(method, data, seed):
 def one(name, seed, split_name):
     import torch
 
-    from pourbench.data import default_fold, load, split, synthetic_dataset
+    from pourbench.data import default_fold, load, split
+    from pourbench.lab import synthetic_dataset
     from pourbench.eval import select_checkpoint
     from pourbench.methods import get_method
 

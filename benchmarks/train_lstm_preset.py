@@ -15,7 +15,8 @@ from pathlib import Path
 import torch
 
 from pourbench import retain_freed_memory
-from pourbench.data import split, synthetic_dataset
+from pourbench.data import split
+from pourbench.lab import synthetic_dataset
 from pourbench.methods import LSTMGenerator
 
 

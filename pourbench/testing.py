@@ -30,7 +30,8 @@ import tempfile
 import joblib
 import numpy as np
 
-from .data import PourDataset, simulate_lab
+from .data import PourDataset
+from .lab import simulate_lab
 from .methods import Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
 from .sim import Environment, PhysicsEnv
 

@@ -1,6 +1,6 @@
 import pytest
 
-from pourbench.data import simulate_lab, synthetic_dataset
+from pourbench.lab import simulate_lab, synthetic_dataset
 
 
 @pytest.fixture(scope="session")

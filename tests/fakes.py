@@ -79,3 +79,22 @@ def register(monkeypatch, *names):
     classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, Spy)}
     for name in names:
         monkeypatch.setitem(methods.BUILTINS, name, f"tests.fakes:{classes[name]}")
+
+
+_CONFIG_FIELDS = {"methods": "methods", "splits": "splits", "fold_mode": "folds", "folds": "folds", "seeds": "seeds",
+                  "preset": "preset", "env": "env", "tune": "tune", "device": "device", "method_params": "params",
+                  "variants": "variants"}
+
+
+def run_config(**kw):
+    """``run_benchmark`` with the request as keywords: the ``RunConfig`` fields (and the
+    old names ``fold_mode``, ``method_params``) go into one ``RunConfig``, the rest to the
+    harness."""
+    from pourbench.eval import RunConfig, run_benchmark
+
+    fields = {_CONFIG_FIELDS[k]: kw.pop(k) for k in list(kw) if k in _CONFIG_FIELDS}
+    if "splits" in fields:
+        fields["splits"] = list(fields["splits"])
+    if "methods" in fields:
+        fields["methods"] = list(fields["methods"])
+    return run_benchmark(RunConfig(**fields), **kw)

@@ -10,7 +10,8 @@ import pytest
 from pourbench import __version__
 from pourbench.cli import main
 from pourbench.data import save
-from pourbench.eval import build_config, read_job, run_benchmark
+from pourbench.eval import build_config, read_job
+from tests.fakes import run_config
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +120,7 @@ def test_two_runs_on_one_directory_compute_each_job_once(data, tmp_path, monkeyp
     kw = dict(methods=["spy"], splits=["cup", "material"], data=data, out_dir=tmp_path / "r", progress=False,
               tune=False)
     reports = []
-    threads = [threading.Thread(target=lambda: reports.append(run_benchmark(**kw))) for _ in range(2)]
+    threads = [threading.Thread(target=lambda: reports.append(run_config(**kw))) for _ in range(2)]
     for t in threads:
         t.start()
     for t in threads:
@@ -128,7 +129,7 @@ def test_two_runs_on_one_directory_compute_each_job_once(data, tmp_path, monkeyp
 
 
 def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_dataset, tmp_path, monkeypatch):
-    from pourbench.data import lab_fingerprint
+    from pourbench.lab import lab_fingerprint
 
     assert lab_fingerprint(0) == lab_fingerprint(0) != lab_fingerprint(1)
     assert lab_fingerprint(0, n_trials=100) != lab_fingerprint(0)
@@ -141,13 +142,13 @@ def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_
     monkeypatch.setattr("pourbench.eval._harness.synthetic_dataset", small_lab)
     kw = dict(methods=["knn"], splits=["cup"], out_dir=tmp_path / "r", progress=False, tune=False,
               figures_dir=tmp_path / "figs")
-    run_benchmark(**kw)
+    run_config(**kw)
     png = tmp_path / "figs" / "heatmap_w1_ratio.png"
     stamp = png.stat().st_mtime_ns
-    again = run_benchmark(**kw)
+    again = run_config(**kw)
     assert built == [0] and len(again.skipped) == 1 and png.stat().st_mtime_ns == stamp
     # a new job changes what the figures show: they are drawn again
-    run_benchmark(**{**kw, "methods": ["knn", "mean"]})
+    run_config(**{**kw, "methods": ["knn", "mean"]})
     assert png.stat().st_mtime_ns != stamp and built == [0]
 
 

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from pourbench.data import save
-from pourbench.eval import read_job, run_benchmark
+from pourbench.eval import read_job
+from tests.fakes import run_config
 
 SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
 
@@ -24,7 +25,7 @@ def _run(data, out, **kw):
     kw.setdefault("methods", ["mean", "knn"])
     kw.setdefault("splits", SPLITS3)
     kw.setdefault("tune", False)  # the inner validation has its own tests (test_tuning.py)
-    return run_benchmark(data=data, out_dir=out, progress=False, **kw)
+    return run_config(data=data, out_dir=out, progress=False, **kw)
 
 
 def test_run_writes_summary_and_report(bench_data, tmp_path):
@@ -180,8 +181,10 @@ def test_jobs_runlongest_first(bench_data):
     from pourbench.eval import longest_first, plan_jobs
 
     ds = load(bench_data)
-    specs = plan_jobs(ds, bench_data, ds.content_hash(), ["mean", "lstm"], SPLITS3, "default", 1, "smoke",
-                      "physics", "/tmp/unused", 1)
+    from pourbench.eval import RunConfig
+
+    specs = plan_jobs(ds, bench_data, ds.content_hash(),
+                      RunConfig(["mean", "lstm"], splits=list(SPLITS3), seeds=1, preset="smoke"), "/tmp/unused", 1)
     order = longest_first(specs, ds)
     assert sorted(order, key=id) == sorted(specs, key=id)
     assert [s.method for s in order] == ["lstm"] * 3 + ["mean"] * 3
@@ -272,8 +275,11 @@ def test_stochastic_methods_run_every_seed_deterministic_ones_once(bench_data):
     from pourbench.eval import plan_jobs
 
     ds = load(bench_data)
-    specs = plan_jobs(ds, bench_data, ds.content_hash(), ["mean", "gmr", "lstm"], SPLITS3[:1], "default", 3,
-                      "smoke", "physics", "/tmp/unused", 1)
+    from pourbench.eval import RunConfig
+
+    specs = plan_jobs(ds, bench_data, ds.content_hash(),
+                      RunConfig(["mean", "gmr", "lstm"], splits=list(SPLITS3[:1]), seeds=3, preset="smoke"),
+                      "/tmp/unused", 1)
     seeds = {m: sorted(s.seed for s in specs if s.method == m) for m in ("mean", "gmr", "lstm")}
     assert seeds == {"mean": [0], "gmr": [0, 1, 2], "lstm": [0, 1, 2]}
     assert len({s.path for s in specs}) == len(specs)  # one record per (method, split, fold, seed)

@@ -56,7 +56,7 @@ def test_lab_version_enters_the_hash(small_dataset):
 
 @pytest.mark.slow
 def test_lab_v1_reproduces_the_first_dataset_bit_for_bit():
-    from pourbench.data import synthetic_dataset
+    from pourbench.lab import synthetic_dataset
 
     assert synthetic_dataset(seed=0, lab="v1").content_hash() == "74357d82fa52e2cb"
 
@@ -111,7 +111,7 @@ def test_physics_env_replays_in_each_trials_hidden_conditions(small_dataset):
 
 
 def test_generation_is_deterministic():
-    from pourbench.data import simulate_lab
+    from pourbench.lab import simulate_lab
 
     a = simulate_lab(12, seed=5)[0]
     b = simulate_lab(12, seed=5)[0]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from pourbench.data import simulate_lab
+from pourbench.lab import simulate_lab
 from pourbench.methods import available_methods, get_method, method_infos, rollout
 from pourbench.methods import LSTMGenerator
 from pourbench.sim import PhysicsEnv

@@ -6,7 +6,8 @@ import pandas as pd
 import pytest
 
 from pourbench.data import save
-from pourbench.eval import read_job, run_benchmark
+from pourbench.eval import read_job
+from tests.fakes import run_config
 
 SPLIT = ["cup+container+material"]
 
@@ -24,7 +25,7 @@ def fake_methods(monkeypatch):
 
 
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
-    rep = run_benchmark(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
+    rep = run_config(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
                         out_dir=tmp_path, progress=False, tune=False)
     failed = {read_job(f["path"]).method: f["error"] for f in rep.failed}
     assert set(failed) == {"diverges", "raisesinfit"}
@@ -38,18 +39,18 @@ def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
 
 def test_same_seed_same_summary(data, tmp_path):
     kw = dict(methods=["mean", "knn", "dmp"], splits=SPLIT + ["cup+material"], data=data, progress=False, tune=False)
-    run_benchmark(out_dir=tmp_path / "a", **kw)
-    run_benchmark(out_dir=tmp_path / "b", **kw)
+    run_config(out_dir=tmp_path / "a", **kw)
+    run_config(out_dir=tmp_path / "b", **kw)
     assert (tmp_path / "a" / "summary.csv").read_text() == (tmp_path / "b" / "summary.csv").read_text()
 
 
 def test_stale_results_are_not_mixed_in(data, tmp_path):
-    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
+    run_config(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
     # a result from another configuration (here: another version's key) sits beside it
     job = next((tmp_path / "jobs").glob("*.json"))
     stale = job.with_name(job.name.replace(job.name.split("__")[-1], "0123456789abcdef.json"))
     stale.write_text(job.read_text().replace('"key": "', '"key": "0123456789abcdef", "old": "'))
-    run_benchmark(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
+    run_config(methods=["mean"], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
     df = pd.read_csv(tmp_path / "summary.csv")
     assert df.key.nunique() == 1 and df.key.iloc[0] != "0123456789abcdef"
 
@@ -66,7 +67,7 @@ def test_bad_dataset_rejected_before_any_job(bench_dataset, tmp_path, mutate, fi
     mutate(arr)
     np.save(tmp_path / "bad.npy", arr)
     with pytest.raises(PourDataError, match=field):
-        run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "bad.npy", out_dir=tmp_path / "r",
+        run_config(methods=["mean"], splits=SPLIT, data=tmp_path / "bad.npy", out_dir=tmp_path / "r",
                       progress=False, tune=False)
     assert not (tmp_path / "r" / "jobs").exists()
 
@@ -75,5 +76,5 @@ def test_dataset_without_ground_truth_is_rejected(bench_dataset, tmp_path):
     ds = bench_dataset
     np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
     with pytest.raises(ValueError, match="ground truth"):
-        run_benchmark(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
+        run_config(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
                       progress=False, tune=False)

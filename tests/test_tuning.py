@@ -9,12 +9,17 @@ from pourbench.eval import (SEARCH_SPACES, TUNING_BUDGET, candidates, choose, in
 from pourbench.methods import available_methods, get_method
 
 
-def test_every_search_space_fits_the_budget_and_names_real_parameters():
-    for method, space in SEARCH_SPACES.items():
-        assert method in available_methods() and 1 <= len(space) <= TUNING_BUDGET
+def test_every_search_space_fits_the_budget_and_names_real_accepted_parameters():
+    from pourbench.methods import get_method_class
+
+    for method in available_methods():
+        cls = get_method_class(method)
+        space = cls.search_space()
+        assert 1 <= len(space) <= TUNING_BUDGET, method
         names = set(get_method(method).get_params())
         for cand in space:
             assert set(cand) <= names, (method, cand)
+            get_method(method, **cand).validate_params()  # every candidate is a value the method accepts
         assert len({tuple(sorted(c.items())) for c in space}) == len(space)
 
 
@@ -51,7 +56,7 @@ def test_inner_fold_holds_out_training_elements_only(bench_dataset, split_name):
 
 def test_the_job_records_what_was_chosen_and_refits_with_it(bench_dataset, tmp_path):
     data = save(bench_dataset, tmp_path / "d.npz")
-    rep = run_benchmark(methods=["fpca", "knn"], splits=["cup"], data=data, out_dir=tmp_path / "r",
+    rep = run_config(methods=["fpca", "knn"], splits=["cup"], data=data, out_dir=tmp_path / "r",
                         progress=False, method_params={"fpca": {"n_basis": 20}})
     assert rep.ok
     recs = {r.method: r for r in (read_job(d["path"]) for d in rep.done)}

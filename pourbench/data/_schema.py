@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-DT = 1.0 / 60.0
+from ..units import DT
 CONTEXT_FIELDS = ("f_init", "f_empty", "f_final", "d_cup", "h_cup", "d_ctn", "h_ctn", "rho")
 FEATURES = ("theta", "force") + CONTEXT_FIELDS  # the paper's a_t, in order
 IDENTITY_FIELDS = ("subject", "cup", "container", "material")

@@ -5,7 +5,8 @@ Modules, in the order they depend on each other: ``_base`` (the interface) <-
 pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
 <- ``_baselines``; ``_presets`` <- ``_networks`` (the paper's LSTMs and their training) <-
 ``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_force_servo``;
-``_registry`` (names -> classes, imported lazily).
+``_validation`` (declared parameter constraints); ``_registry`` (names -> classes, imported
+lazily; the one list of built-ins).
 
 Importing this package does not import torch or the cores: every generator class is
 resolved on first use.
@@ -13,19 +14,17 @@ resolved on first use.
 
 import importlib
 
-from ._base import (Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator, check_is_fitted, clone,
-                    is_fitted)
-from ._registry import (BUILTINS, MethodInfo, UnknownMethodError, available_methods, get_method, get_method_class,
-                        method_infos, registry_report)
+from ._base import (TAG_DEFAULTS, Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator, check_is_fitted,
+                    clone, is_fitted)
+from ._registry import (BUILTINS, MethodInfo, UnknownMethodError, available_methods, builtin_class_modules,
+                        default_methods, get_method, get_method_class, method_infos, registry_report)
 from ._rollout import Rollout, RolloutError, rollout
+from ._validation import HasMethods, Interval, InvalidParameterError, Options, Table, check_data_bound, validate_params
 
 # public name -> module that defines it (imported on first use: torch, tslearn, the cores)
 _LAZY = {
-    # the built-in generators
-    "LSTMGenerator": "._lstm", "ForceServo": "._force_servo", "DMPGenerator": "._baselines",
-    "GMRGenerator": "._baselines", "GMRDynamicGenerator": "._baselines", "FPCAGenerator": "._baselines",
-    "ProMPGenerator": "._baselines",
-    "KNNGenerator": "._baselines", "MeanGenerator": "._baselines",
+    # the built-in generators (from the registry, the one list of them)
+    **builtin_class_modules(),
     # shared machinery of the baselines
     "ContextRegressor": "._contextual", "ParametricOpenLoop": "._contextual", "time_normalise": "._contextual",
     # the numerical cores
@@ -43,10 +42,12 @@ _LAZY = {
 __all__ = [
     # the interface
     "TrajectoryGenerator", "OpenLoopGenerator", "Contexts", "NotFittedError", "is_fitted", "check_is_fitted",
-    "clone", "rollout", "Rollout", "RolloutError",
+    "clone", "rollout", "Rollout", "RolloutError", "TAG_DEFAULTS",
+    # declared parameter constraints
+    "Interval", "Options", "HasMethods", "Table", "InvalidParameterError", "validate_params", "check_data_bound",
     # the registry
-    "BUILTINS", "MethodInfo", "UnknownMethodError", "available_methods", "get_method", "get_method_class",
-    "method_infos", "registry_report",
+    "BUILTINS", "MethodInfo", "UnknownMethodError", "available_methods", "default_methods", "get_method",
+    "get_method_class", "method_infos", "registry_report",
     *_LAZY,
 ]
 

@@ -15,6 +15,7 @@ import joblib
 import numpy as np
 
 from .._utils import atomic_path
+from ..units import DT
 
 if TYPE_CHECKING:  # the data model, for annotations only (methods see it, never import it)
     from ..data import PourDataset
@@ -59,19 +60,39 @@ class Contexts:
     theta_1: np.ndarray
     f_1: np.ndarray
     t_max: int = 900
-    dt: float = 1 / 60
+    dt: float = DT
 
     @property
     def n(self) -> int:
         return self.z.shape[0]
 
 
+#: every tag a method can declare, with the base class's default and what it means
+TAG_DEFAULTS = {
+    "force_feedback": False,  # step() reads the sensed force (a check holds a method that says not to it)
+    "stochastic": False,  # fit draws random numbers from its seed: the harness runs it over every seed
+    "learned": True,  # fit learns from the demonstrations (False: fixed constants, e.g. force-servo)
+    "closed_loop": True,  # False: plans each whole trajectory in reset and plays it back
+    "checkpoint_selection": False,  # keeps checkpoints_ / use_checkpoint(i): chosen by closed-loop validation
+    "requires_torch": False,  # imports torch (the registry lists it; the CLI checks for it)
+    "cost": "light",  # scheduling hint: "heavy" methods' jobs start first, largest training set first
+    "run_options": (),  # run-level options the method takes as parameters ("preset", "device")
+    "harness_defaults": {},  # parameter defaults a benchmark run applies unless the user sets them
+    "result_neutral_params": (),  # parameters that never change a result (left out of job keys)
+}
+
+
 class TrajectoryGenerator:
     """Base class of every method: a batched closed-loop policy.
 
-    Subclasses set ``name`` and ``uses_force_feedback``, take their hyperparameters as
-    keyword arguments of ``__init__`` (stored under the same names), and implement
-    ``fit``, ``reset`` and ``step``.  Learned state ends in ``_``.
+    Subclasses set ``name``, declare what they are in ``_tags`` (see :data:`TAG_DEFAULTS`;
+    read with :meth:`get_tag`, inherited and overridden key by key), take their
+    hyperparameters as keyword arguments of ``__init__`` (stored under the same names),
+    declare their accepted values in ``_parameter_constraints``
+    (:mod:`~pourbench.methods._validation`), and implement ``fit``, ``reset`` and ``step``.
+    Learned state ends in ``_``.  :meth:`search_space` lists the configurations the
+    benchmark's inner validation may choose among; :meth:`get_test_params` those the
+    conformance suite checks.
 
     ``step(theta_t, f_t)`` returns ``(omega_t, stop_t)`` with shapes ``(n,)``:
     the next rotation is ``theta_t + omega_t`` and ``stop_t`` says the movement ends
@@ -79,15 +100,16 @@ class TrajectoryGenerator:
     """
 
     name: str = "base"
-    uses_force_feedback: bool = False
-    closed_loop: bool = True
-    #: the fit draws random numbers from its seed (network initialisation, EM's start):
-    #: the harness runs such a method with every seed, a deterministic one with seed 0
-    stochastic: bool = False
+    _tags: dict = {}
+    _parameter_constraints: dict = {}
 
     def __init_subclass__(cls, **kwargs):
-        # the framework, not each method, refuses to generate before fit
+        # the framework, not each method, refuses to generate before fit and checks the
+        # parameters before fitting
         super().__init_subclass__(**kwargs)
+        unknown = sorted(set(cls.__dict__.get("_tags", {})) - set(TAG_DEFAULTS))
+        if unknown:
+            raise TypeError(f"{cls.__name__}: unknown tag(s) {', '.join(unknown)}; known: {', '.join(TAG_DEFAULTS)}")
         reset = cls.__dict__.get("reset")
         if reset is not None and not getattr(reset, "_checks_fitted", False):
             @functools.wraps(reset)
@@ -97,6 +119,48 @@ class TrajectoryGenerator:
 
             checked_reset._checks_fitted = True
             cls.reset = checked_reset
+        fit = cls.__dict__.get("fit")
+        if fit is not None and not getattr(fit, "_validates", False):
+            @functools.wraps(fit)
+            def validated_fit(self, train, *args, **kw):
+                self.validate_params()
+                return fit(self, train, *args, **kw)
+
+            validated_fit._validates = True
+            cls.fit = validated_fit
+
+    # -- what the method is ---------------------------------------------------------------
+    @classmethod
+    def get_tags(cls) -> dict:
+        """Every tag of the class: the defaults, overridden along the MRO (base first)."""
+        tags = dict(TAG_DEFAULTS)
+        for klass in reversed(cls.__mro__):
+            tags.update(klass.__dict__.get("_tags", {}))
+        return tags
+
+    @classmethod
+    def get_tag(cls, name: str, default=None):
+        """The value of tag ``name`` (see :data:`TAG_DEFAULTS`); ``default`` for an unknown one."""
+        return cls.get_tags().get(name, default)
+
+    @classmethod
+    def search_space(cls) -> list[dict]:
+        """The configurations the inner validation chooses among (first: the defaults'
+        equivalent); ``[{}]``: nothing to tune.  At most the tuning budget is searched."""
+        return [{}]
+
+    @classmethod
+    def get_test_params(cls) -> list[dict]:
+        """Parameter sets the conformance suite checks (each must fit in seconds on its
+        small dataset)."""
+        return [{}]
+
+    def validate_params(self) -> None:
+        """Raise :class:`~pourbench.methods.InvalidParameterError` for a parameter outside
+        the class's ``_parameter_constraints``."""
+        from ._validation import validate_params
+
+        validate_params(self.name, self._parameter_constraints, self.get_params())
 
     # -- parameters, sklearn style ---------------------------------------------------
     @classmethod
@@ -121,9 +185,9 @@ class TrajectoryGenerator:
         return self
 
     def config(self) -> dict:
-        """JSON-able identity of the method (its class and parameters)."""
-        return {"method": self.name, "class": f"{type(self).__module__}.{type(self).__qualname__}",
-                "params": json.loads(json.dumps(self.get_params(), default=str))}
+        """JSON-able identity of the method: its registry name and parameters (not its
+        module path: files move, results do not)."""
+        return {"method": self.name, "params": json.loads(json.dumps(self.get_params(), default=str))}
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
@@ -139,14 +203,10 @@ class TrajectoryGenerator:
     def step(self, theta_t: np.ndarray, f_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
         raise NotImplementedError
 
-    def check_fitted(self) -> None:
-        """Raise :class:`NotFittedError` unless fitted (see :func:`is_fitted`)."""
-        check_is_fitted(self)
-
     # -- persistence -----------------------------------------------------------------------
     def save(self, directory: str | PathLike) -> Path:
         """Write the fitted method to ``directory`` (``model.joblib`` + ``config.json``)."""
-        self.check_fitted()
+        check_is_fitted(self)
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         with atomic_path(d / "model.joblib") as tmp:
@@ -170,7 +230,7 @@ class OpenLoopGenerator(TrajectoryGenerator):
     it is shifted to start at ``theta_1``).
     """
 
-    closed_loop = False
+    _tags = {"closed_loop": False}
 
     def plan(self, contexts: Contexts) -> list[np.ndarray]:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -20,6 +20,10 @@ from ._dmp import DMP, integrate
 from ._fpca import FPCA
 from ._gmr import GMR
 from ._promp import ProMP
+from ._validation import HasMethods, Interval, Options, check_data_bound
+
+# the context regressor of the parametric methods (ContextRegressor's kinds, or an estimator)
+REGRESSOR = [Options({"kernel_ridge", "ridge", "knn"}), HasMethods(("fit", "predict"))]
 
 
 class DMPGenerator(ParametricOpenLoop):
@@ -30,6 +34,13 @@ class DMPGenerator(ParametricOpenLoop):
     """
 
     name = "dmp"
+    _parameter_constraints = {"n_basis": [Interval(int, 2, 200)], "alpha_z": [Interval(float, 0, 200, "neither")],
+                              "weights_fit": [Options({"lwr", "lsq"})], "regressor": REGRESSOR}
+
+    @classmethod
+    def search_space(cls):
+        return [{"n_basis": 40, "weights_fit": "lwr"}, {"n_basis": 20, "weights_fit": "lwr"},
+                {"n_basis": 40, "weights_fit": "lsq"}, {"n_basis": 20, "weights_fit": "lsq"}]
 
     def __init__(self, n_basis: int = 40, alpha_z: float = 25.0, weights_fit: str = "lwr",
                  regressor="kernel_ridge"):
@@ -86,7 +97,19 @@ class GMRGenerator(ParametricOpenLoop):
     """
 
     name = "gmr"
-    stochastic = True
+    _tags = {"stochastic": True}
+    _parameter_constraints = {"n_components": [Interval(int, 1, 64)], "n_neighbors": [Interval(int, 1, None)],
+                              "n_time": [Interval(int, 10, 1000)], "reg_covar": [Interval(float, 0, 1, "right")],
+                              "regressor": REGRESSOR}
+
+    @classmethod
+    def search_space(cls):
+        return [{"n_neighbors": 15, "n_components": 8}, {"n_neighbors": 8, "n_components": 8},
+                {"n_neighbors": 30, "n_components": 8}, {"n_neighbors": 15, "n_components": 12}]
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"n_components": 5}]
 
     def __init__(self, n_components: int = 8, n_neighbors: int = 15, n_time: int = 50, reg_covar: float = 1e-3,
                  regressor="kernel_ridge"):
@@ -141,6 +164,12 @@ class FPCAGenerator(ParametricOpenLoop):
     """Functional PCA of the time-normalised demos; scores and duration regressed on ``z``."""
 
     name = "fpca"
+    _parameter_constraints = {"n_components": [Interval(int, 1, 100)], "n_basis": [Interval(int, 4, 200)],
+                              "regressor": REGRESSOR}
+
+    @classmethod
+    def search_space(cls):
+        return [{"n_components": 6}, {"n_components": 3}, {"n_components": 10}, {"n_components": 15}]
 
     def __init__(self, n_components: int = 6, n_basis: int = 25, regressor="kernel_ridge"):
         self.n_components = n_components
@@ -148,6 +177,8 @@ class FPCAGenerator(ParametricOpenLoop):
         self.regressor = regressor
 
     def _demo_parameters(self, train, seed):
+        check_data_bound(self.name, "n_components", self.n_components, min(len(train), self.n_basis),
+                         f"the training demonstrations ({len(train)}) or n_basis ({self.n_basis}), the smaller")
         curves = time_normalise([t - t[0] for t in train.theta_list()])
         self.fpca_ = FPCA(self.n_components, self.n_basis).fit(curves)
         return np.column_stack([self.fpca_.transform(curves), np.log(train.lengths)])
@@ -165,6 +196,17 @@ class ProMPGenerator(OpenLoopGenerator):
     :class:`~pourbench.methods.ProMP`)."""
 
     name = "promp"
+    _parameter_constraints = {"n_basis": [Interval(int, 2, 200)], "reg_covar": [Interval(float, 0, 1, "right")],
+                              "shrinkage": [Interval(float, 0, 1)]}
+
+    @classmethod
+    def search_space(cls):
+        return [{"n_basis": 20, "reg_covar": 1e-4}, {"n_basis": 10, "reg_covar": 1e-4},
+                {"n_basis": 30, "reg_covar": 1e-4}, {"n_basis": 20, "reg_covar": 1e-2}]
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"n_basis": 10}]
 
     def __init__(self, n_basis: int = 20, reg_covar: float = 1e-4, shrinkage=0.0):
         self.n_basis = n_basis
@@ -208,6 +250,15 @@ class MeanGenerator(OpenLoopGenerator):
     ``barycenter=True``, tslearn's DTW barycenter of the demos)."""
 
     name = "mean"
+    _parameter_constraints = {"barycenter": [bool]}
+
+    @classmethod
+    def search_space(cls):
+        return [{"barycenter": False}, {"barycenter": True}]
+
+    @classmethod
+    def get_test_params(cls):
+        return [{}, {"barycenter": True}]
 
     def __init__(self, barycenter: bool = False):
         self.barycenter = barycenter
@@ -261,8 +312,20 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     """
 
     name = "gmr-ds"
-    stochastic = True
-    uses_force_feedback = True
+    _tags = {"stochastic": True, "force_feedback": True}
+    _parameter_constraints = {"n_components": [Interval(int, 1, 64)], "reg_covar": [Interval(float, 0, 1, "right")],
+                              "subsample": [Interval(int, 1, 100)], "return_tau": [Interval(float, 0, 10, "right")],
+                              "stop_tolerance": [Interval(float, 0, 10, "right")],
+                              "duration_margin": [Interval(float, 0, 10, "right")], "regressor": REGRESSOR}
+
+    @classmethod
+    def search_space(cls):
+        return [{"n_components": 10, "return_tau": 0.3}, {"n_components": 6, "return_tau": 0.3},
+                {"n_components": 16, "return_tau": 0.3}, {"n_components": 10, "return_tau": 0.6}]
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"n_components": 5}]
 
     def __init__(self, n_components: int = 10, reg_covar: float = 1e-3, subsample: int = 2,
                  return_tau: float = 0.3, stop_tolerance: float = 0.5, duration_margin: float = 1.3,

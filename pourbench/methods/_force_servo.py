@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..sim import G_SI, N_PER_LBF, cup_table
+from ._validation import Interval
 from ._base import Contexts, TrajectoryGenerator
 
 _APPROACH, _SEEK, _POUR, _RETURN = 0, 1, 2, 3
@@ -50,7 +51,11 @@ class ForceServo(TrajectoryGenerator):
     """
 
     name = "force-servo"
-    uses_force_feedback = True
+    # fixed physical guesses, not learned; nothing to tune on purpose (docs/design.md 5.1)
+    _tags = {"force_feedback": True, "learned": False}
+    _parameter_constraints = {k: [Interval(float, 0, 1000, "neither")] for k in (
+        "approach_speed", "seek_speed", "return_speed", "pour_seconds", "lead_s", "smooth_s", "max_pour_s")}
+    _parameter_constraints["approach_margin"] = [Interval(float, 0, 90)]
 
     def __init__(self, approach_speed: float = 80.0, seek_speed: float = 25.0, return_speed: float = 70.0,
                  approach_margin: float = 12.0, pour_seconds: float = 2.5, lead_s: float = 0.25,

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from ..sim import Environment
+from ..units import DT
 from ._base import NotFittedError
 from ._networks import SeqNet, SequenceScaling
 from ._presets import network_seeds, preset_epochs, preset_schedule
@@ -70,7 +71,7 @@ class ForceModel:
                                      device=self.device, progress=self.progress, desc="lstm")[0]
         return self.adopt(net, log, train, sc)
 
-    def force_env(self, z, dt: float = 1 / 60) -> LearnedForceEnv:
+    def force_env(self, z, dt: float = DT) -> LearnedForceEnv:
         """An environment whose force comes from this model, for contexts ``z`` (n, 8)."""
         if not hasattr(self, "net_"):
             raise NotFittedError("ForceModel is not fitted yet; call fit(train) first")
@@ -80,7 +81,7 @@ class ForceModel:
 class LearnedForceEnv(Environment):
     """Force from a trained ``frc`` network (Alg. 2's simulation) for contexts ``z``."""
 
-    def __init__(self, net: SeqNet, scaling: SequenceScaling, z, dt: float = 1 / 60):
+    def __init__(self, net: SeqNet, scaling: SequenceScaling, z, dt: float = DT):
         self.net = net
         self.scaling = scaling
         self.z = np.array(z, dtype=float, copy=True)

@@ -23,14 +23,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ._base import Contexts, TrajectoryGenerator
+from ._base import Contexts, TrajectoryGenerator, check_is_fitted
 from ._learned_force import ForceModel, LearnedForceEnv
-from ._networks import SeqNet, SequenceScaling, TrainingLog, plot_training_curves
-from ._presets import checkpoint_epochs, network_seeds, preset_epochs, preset_schedule
+from ._networks import SequenceScaling, plot_training_curves
+from ._presets import NETWORKS, PRESETS, checkpoint_epochs, network_seeds, preset_epochs, preset_schedule
 from ._training import NetworkTask, train_networks
-
-# models saved before the networks moved to ._networks pickled these names from here
-_PICKLED_HERE = (SeqNet, TrainingLog)
+from ._validation import Interval, Options, Table
 
 REST_DEG = 0.5
 
@@ -90,8 +88,21 @@ class LSTMGenerator(TrajectoryGenerator):
     """
 
     name = "lstm"
-    uses_force_feedback = True
-    stochastic = True
+    _tags = {"force_feedback": True, "stochastic": True, "checkpoint_selection": True, "requires_torch": True,
+             "cost": "heavy", "run_options": ("preset", "device"),
+             # a benchmark judges in its own environment (the physics, or one frc per split shared by
+             # every method), so the method's own frc is not trained there; no bars inside workers
+             "harness_defaults": {"train_frc": False, "progress": False},
+             "result_neutral_params": ("progress",)}
+    _parameter_constraints = {"preset": [Options(PRESETS)],
+                              "epochs": [Table(NETWORKS, Interval(int, 0, 100_000)), None],
+                              "hidden": [Interval(int, 1, 1024)], "stop_window": [Interval(int, 1, 600)],
+                              "train_frc": [bool], "max_trials": [Interval(int, 1, None), None],
+                              "device": [Options({"cpu", "cuda"})], "progress": [bool]}
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"preset": "smoke", "train_frc": False, "progress": False}]
 
     def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
                  stop_window: int = 6, train_frc: bool = True, max_trials: int | None = 400, device: str = "cpu",
@@ -197,37 +208,13 @@ class LSTMGenerator(TrajectoryGenerator):
 
     def use_checkpoint(self, index: int):
         """Generate with checkpoint ``index`` of :attr:`checkpoints_` (``-1``: the last)."""
-        self.check_fitted()
+        check_is_fitted(self)
         n = len(self._checkpoint_nets)
         if not -n <= index < n:
             raise IndexError(f"checkpoint {index} out of range: this model kept {n}")
         self.checkpoint_ = index % n
         self.vel_, self.stp_ = self._checkpoint_nets[self.checkpoint_]
         return self
-
-    def __setstate__(self, state):
-        # a model saved before SequenceScaling and ForceModel existed kept the statistics
-        # as separate attributes and the frc network as frc_; read it into today's layout
-        if "x_mean_" in state and "scaling_" not in state:
-            state = dict(state)
-            state["scaling_"] = SequenceScaling(state.pop("x_mean_"), state.pop("x_std_"), state.pop("omega_std_"),
-                                                state.pop("f_mean_"), state.pop("f_std_"))
-            for old in ("xf_mean_", "xf_std_", "fitted_"):
-                state.pop(old, None)
-            frc = state.pop("frc_", None)
-            state["force_model_"] = None
-            if frc is not None:
-                fm = ForceModel(state.get("preset", "default"), state.get("epochs"), state.get("hidden", 16),
-                                progress=False)
-                fm.scaling_, fm.net_ = state["scaling_"], frc
-                fm.log_ = state.get("logs_", {}).get("frc")
-                fm.training_error_ = state.get("training_errors_", {}).get("frc_mse")
-                state["force_model_"] = fm
-        state.setdefault("device", "cpu")
-        self.__dict__.update(state)
-        if "_checkpoint_nets" not in self.__dict__ and "vel_" in self.__dict__:
-            self._checkpoint_nets = [(self.vel_, self.stp_)]
-            self.checkpoints_, self.checkpoint_ = [{}], 0
 
     # -- generation (Alg. 1/2) ------------------------------------------------------------
     def reset(self, contexts: Contexts) -> None:
@@ -254,11 +241,11 @@ class LSTMGenerator(TrajectoryGenerator):
 
     def force_env(self, z) -> LearnedForceEnv:
         """The paper's simulation: an environment whose force comes from ``frc``."""
-        self.check_fitted()
+        check_is_fitted(self)
         if self.force_model_ is None:
             raise ValueError("this model was fitted with train_frc=False")
         return self.force_model_.force_env(z)
 
     def plot_training_curves(self, path) -> None:
-        self.check_fitted()
+        check_is_fitted(self)
         plot_training_curves(self.logs_, path)

@@ -32,12 +32,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..units import DT
 from ._lstm import LSTMGenerator
 from ._presets import preset_schedule
 from ._training import NetworkTask, train_networks
+from ._validation import Interval, Options
 
 STRATEGIES = ("dagger", "dart", "noise")
-DT = 1 / 60
 
 
 def smooth_offsets(shape: tuple, sd: float, tau_steps: float, rng: np.random.Generator) -> np.ndarray:
@@ -109,6 +110,16 @@ class RobustLSTMGenerator(LSTMGenerator):
     """
 
     name = "lstm-robust"
+    _parameter_constraints = {
+        **LSTMGenerator._parameter_constraints, "strategy": [Options(STRATEGIES)],
+        "iterations": [Interval(int, 0, 100)], "dagger_epochs": [Interval(int, 1, 100_000)],
+        "beta": [Interval(float, 0, 1)], "correction_tau_s": [Interval(float, 0, 100, "neither")],
+        "noise_deg": [Interval(float, 0, 90)], "noise_tau_s": [Interval(float, 0, 100, "neither")]}
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"preset": "smoke", "epochs": {"vel": 40, "stp": 20, "frc": 20}, "dagger_epochs": 10, "iterations": 1,
+                 "train_frc": False, "progress": False}]
 
     def __init__(self, strategy: str = "dagger", iterations: int = 2, dagger_epochs: int = 100, beta: float = 0.0,
                  correction_tau_s: float = 0.3, noise_deg: float = 1.0, noise_tau_s: float = 0.5,

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .._utils import atomic_path
+
 
 class SeqNet(nn.Module):
     """LSTM + FC, with the paper's learned initial state ``c_0 = fc(x_1)``, ``h_0 = tanh(c_0)``.
@@ -92,16 +92,11 @@ class TrainingLog:
 
 def plot_training_curves(logs: dict, path) -> None:
     """Training loss per epoch of each network in ``logs`` (name -> TrainingLog), as a PNG."""
-    import matplotlib
+    from .._plotting import save_png, subplots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(logs), figsize=(4 * len(logs), 3.2))
+    fig, axes = subplots(1, len(logs), figsize=(4 * len(logs), 3.2))
     for ax, (k, log) in zip(np.atleast_1d(axes), logs.items()):
         ax.plot(np.arange(1, len(log.loss) + 1), log.loss)
         ax.set(yscale="log", xlabel="epoch", ylabel="training loss (standardised)", title=k)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_png(fig, path, dpi=110)

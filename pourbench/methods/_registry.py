@@ -1,6 +1,9 @@
 """Method registry: built-ins by name, third-party methods by entry point.
 
-Plugins declare ``[project.entry-points."pourbench.methods"] name = "pkg.module:Class"``.
+:data:`BUILTINS` is the one list of built-in methods: the default run, the public class
+names of :mod:`pourbench.methods` and the conformance suite all derive from it, so a new
+built-in is one module plus one entry here.  Plugins declare
+``[project.entry-points."pourbench.methods"] name = "pkg.module:Class"``.
 Everything is imported lazily, only for the names asked for.  A plugin that fails to
 import is reported with its distribution, version and error; a plugin may not take the
 name of a built-in.
@@ -115,9 +118,33 @@ def get_method(name: str, **params) -> TrajectoryGenerator:
     return get_method_class(name)(**params)
 
 
+def default_methods() -> tuple[str, ...]:
+    """The methods a run takes when none are named: every built-in."""
+    return tuple(BUILTINS)
+
+
+def builtin_class_modules() -> dict[str, str]:
+    """Public class name -> module (relative to :mod:`pourbench.methods`) of every built-in."""
+    out = {}
+    for target in BUILTINS.values():
+        module, _, cls = target.partition(":")
+        out[cls] = "." + module.rpartition(".")[2]
+    return out
+
+
+_TAG_COLUMNS = (("force_feedback", "force"), ("closed_loop", "closed-loop"), ("learned", "learned"),
+                ("stochastic", "seeds"), ("checkpoint_selection", "checkpoints"), ("requires_torch", "torch"))
+
+
+def _tag_summary(cls) -> str:
+    return " ".join(label for tag, label in _TAG_COLUMNS if cls.get_tag(tag)) or "-"
+
+
 def registry_report() -> str:
-    lines = [f"{'method':12s} {'origin':28s} status"]
+    """The ``pourbench methods`` table: name, origin, what it declares (its tags), status."""
+    lines = [f"{'method':12s} {'origin':28s} {'declares':52s} status"]
     for info in method_infos(load=True):
         status = "ok" if info.error is None else info.error
-        lines.append(f"{info.name:12s} {info.origin:28s} {status}")
+        tags = _tag_summary(info.cls) if info.cls is not None and hasattr(info.cls, "get_tag") else "?"
+        lines.append(f"{info.name:12s} {info.origin:28s} {tags:52s} {status}")
     return "\n".join(lines)

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..sim import Environment
+from ..units import DT
 
 from ._base import Contexts, TrajectoryGenerator
 
@@ -54,7 +55,7 @@ def rollout(method: TrajectoryGenerator, env: Environment, z: ArrayLike, theta_1
     theta[:, 0] = theta_1
     force[:, 0] = env.reset(theta_1)
     method.reset(Contexts(z=z, theta_1=theta_1.copy(), f_1=force[:, 0].copy(), t_max=t_max,
-                          dt=getattr(env, "dt", 1 / 60)))
+                          dt=getattr(env, "dt", DT)))
     lengths = np.full(n, t_max, dtype=np.int64)
     stopped = np.zeros(n, bool)
     active = np.ones(n, bool)

@@ -75,9 +75,6 @@ class NetworkTask:
     init: SeqNet | None = None  # start from these weights instead of SeqNet's under ``seed``
 
 
-_PARAMS = ("w_init", "b_init", "w_ih", "b_ih", "b_hh", "w_hh", "w_out", "b_out")
-
-
 class MaskedAdam:
     """Adam (torch's defaults and update formula) on stacked weights, one step count per network.
 

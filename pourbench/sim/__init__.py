@@ -1,11 +1,11 @@
-"""Physics of a pouring cup, the demonstrators, and environments for rollouts.
+"""Physics of a pouring cup and environments for rollouts.
 
 Modules depend one way: ``_geometry`` (cups, level tables, outflow) and ``_materials``
-<- ``_physics`` (state, integration, the sensed force) <- ``_demonstrator`` (the lab's
-people) and ``_env`` (environments for rollouts).
+<- ``_physics`` (state, integration, the sensed force) <- ``_env`` (environments for
+rollouts).  The lab's demonstrators are in :mod:`pourbench.lab`; units in
+:mod:`pourbench.units`.
 """
 
-from ._demonstrator import SUBJECTS, SubjectStyle, simulate_demonstrations
 from ._env import Environment, PhysicsEnv
 from ._geometry import (G_MM, CupGeometry, CupTable, cup_table, cylinder_retained_volume, interior_volume_below,
                         opening_flow, retained_volume)
@@ -20,8 +20,6 @@ __all__ = [
     # the physics
     "PourParams", "PourState", "advance", "sensor_force", "static_weight_lbf", "HIDDEN_FIELDS",
     "REQUIRED_FIELDS", "N_PER_LBF", "G_SI", "G_MM",
-    # the lab's demonstrators
-    "SubjectStyle", "SUBJECTS", "simulate_demonstrations",
     # environments
     "Environment", "PhysicsEnv",
 ]

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._physics import N_PER_LBF, PourParams, PourState, advance, sensor_force
+from ..units import DT, FT_HZ, N_PER_LBF, TRACKER_HZ
+from ._physics import PourParams, PourState, advance, sensor_force
 
 # the 60 Hz force of a demonstration is the mean of ~17 noisy 1 kHz samples
 _RATE_FILTER_S = 0.02
-_FORCE_NOISE_LBF = 0.004 / np.sqrt(1000.0 / 60.0) / N_PER_LBF
+_FORCE_NOISE_LBF = 0.004 / np.sqrt(FT_HZ / TRACKER_HZ) / N_PER_LBF
 
 
 class Environment:
@@ -44,7 +45,7 @@ class PhysicsEnv(Environment):
         volume within 0.02 % at the 95th percentile, both) at half the cost.
     """
 
-    def __init__(self, dataset, noise: bool = True, seed: int = 0, substeps: int = 8, dt: float = 1 / 60):
+    def __init__(self, dataset, noise: bool = True, seed: int = 0, substeps: int = 8, dt: float = DT):
         meta = getattr(dataset, "meta", dataset)
         self.params = PourParams.from_table(meta)
         self.n = self.params.n

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G_MM = 9810.0  # gravitational acceleration, mm/s^2
+from ..units import G_MM
+
 
 THETA_STEP = 1.0  # degrees between table columns
 _N_SLICES = 200  # slices over the cup's height in the volume integral

@@ -14,11 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._geometry import G_MM, StackedTables, cup_table, opening_flow
+from ..units import G_MM, G_SI, N_PER_LBF
+from ._geometry import StackedTables, cup_table, opening_flow
 from ._materials import MATERIALS
 
-N_PER_LBF = 4.4482216152605
-G_SI = G_MM / 1000.0
 MAX_CHUNKS = 256
 CHUNK_SECONDS = (0.05, 0.10)  # a piece of ice takes this long to slide over the lip
 STREAM_WIDTH_MM = 6.0  # the stream's landing spot is this wide (caught fraction ramps over it)

@@ -9,14 +9,25 @@ from sklearn.linear_model import Ridge
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from pourbench.methods import OpenLoopGenerator
+from pourbench.methods import Interval, OpenLoopGenerator
 
 
 class TrapezoidGenerator(OpenLoopGenerator):
     """Open loop: ramp to a peak angle, hold, ramp back; peak and times from ridge on z."""
 
     name = "trapezoid"
-    uses_force_feedback = False
+    # what it is (OpenLoopGenerator already declares closed_loop False, no force feedback)
+    _tags = {"learned": True, "stochastic": False}
+    _parameter_constraints = {"alpha": [Interval(float, 0, None, "neither")]}
+
+    @classmethod
+    def search_space(cls):
+        """The inner validation chooses the ridge's strength among these."""
+        return [{"alpha": 1.0}, {"alpha": 0.1}, {"alpha": 10.0}]
+
+    @classmethod
+    def get_test_params(cls):
+        return [{}, {"alpha": 0.1}]
 
     def __init__(self, alpha: float = 1.0):
         self.alpha = alpha

@@ -1,6 +1,7 @@
 """Does a run reproduce another?  Per metric, the largest difference and its tolerance.
 
-Job files of the two results directories are matched on (method, split, fold, seed).
+Job files of the two results directories are matched on (method label, configuration,
+split, fold, seed): records of another configuration of the same method never match.
 On one machine every computation is deterministic for its seeds, so the values agree
 exactly; on another CPU, floating point can move a closed-loop rollout (most of all the
 LSTM's, whose closed loop amplifies the last bits of its inputs), so each metric has a
@@ -16,17 +17,13 @@ from os import PathLike
 import numpy as np
 import pandas as pd
 
-from ._records import job_files, load_records
+from ..metrics import METRICS
+from ..records import job_files, load_records
 from ._report import summary_frame
 
-TOLERANCES = {
-    "w1": 0.1, "w1_ratio": 0.05, "jsd": 0.02, "ks": 0.02, "paired_dtw": 0.05,  # deg or unitless
-    "pour_error_ml": 1.0, "pour_error_pct": 0.5, "spill_ml": 0.5,  # mL, %
-    "success": 0.05, "stopped": 0.05, "stopped_tilted": 0.05, "cut": 0.05, "out_of_range": 0.05,
-    "length_ratio": 0.02,
-}
+TOLERANCES = {m.name: m.tolerance for m in METRICS.values()}  # the registry's
 DEFAULT_TOLERANCE = 1e-9
-KEYS = ["method", "split", "fold", "seed", "metric"]
+KEYS = ["method", "config", "split", "fold", "seed", "metric"]
 
 
 @dataclass
@@ -34,17 +31,22 @@ class Comparison:
     table: pd.DataFrame  # metric, n, exact, max_abs_diff, tolerance, within
     missing: list  # (method, split, fold, seed) in the reference but not in the run
     extra: list  # in the run but not in the reference
+    reference: str = "the reference"  # its path, as the summary names it
+    common_only: bool = False  # judged on the jobs both hold (a partial run)
 
     @property
     def reproduces(self) -> bool:
-        return not self.missing and bool(self.table.within.all())
+        return (self.common_only or not self.missing) and bool(len(self.table)) and bool(self.table.within.all())
 
     def summary_line(self) -> str:
         n, exact = int(self.table.n.sum()), int(self.table.exact.sum())
         if self.reproduces:
-            return f"reproduces the committed results ({n} values: {exact} exactly, all within tolerance)"
+            part = f", on the {n} values of the jobs both hold" if self.common_only and self.missing else ""
+            return f"reproduces {self.reference} ({n} values: {exact} exactly, all within tolerance{part})"
         parts = []
-        if self.missing:
+        if not len(self.table):
+            parts.append(f"no job in common with {self.reference}")
+        if self.missing and not self.common_only:
             parts.append(f"{len(self.missing)} job(s) of the reference are missing")
         bad = self.table[~self.table.within]
         parts += [f"{r.metric} differs by {r.max_abs_diff:.3g} (tolerance {r.tolerance:g})" for r in bad.itertuples()]
@@ -58,8 +60,9 @@ class Comparison:
         return "\n".join(lines)
 
 
-def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike) -> Comparison:
-    """Compare the finished jobs of ``run_dir`` with those of ``reference_dir``."""
+def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, common_only: bool = False) -> Comparison:
+    """Compare the finished jobs of ``run_dir`` with those of ``reference_dir``
+    (``common_only``: judge only the jobs both hold, for a run of part of the reference)."""
     run = summary_frame(load_records(job_files(run_dir))[0])
     ref = summary_frame(load_records(job_files(reference_dir))[0])
     if not len(ref):
@@ -78,4 +81,5 @@ def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike) -> C
         worst = float(np.nanmax(g["diff"].to_numpy())) if len(g) else 0.0
         rows.append({"metric": metric, "n": len(g), "exact": int((g["diff"] == 0).sum()), "max_abs_diff": worst,
                      "tolerance": tol, "within": bool(worst <= tol)})
-    return Comparison(pd.DataFrame(rows), sorted(ref_jobs - run_jobs), sorted(run_jobs - ref_jobs))
+    table = pd.DataFrame(rows, columns=["metric", "n", "exact", "max_abs_diff", "tolerance", "within"])
+    return Comparison(table, sorted(ref_jobs - run_jobs), sorted(run_jobs - ref_jobs), str(reference_dir), common_only)

@@ -43,7 +43,7 @@ class PourParams:
         return self.cup_index.size
 
     @classmethod
-    def from_table(cls, meta) -> "PourParams":
+    def from_table(cls, meta) -> PourParams:
         """Build from a metadata table with the synthetic lab's ground-truth columns."""
         required = ["r_bottom_mm", "r_top_mm", "height_mm", "mass_g", "material",
                     "capacity_ml", "v_init_ml", "lever_m", "physics_seed"]
@@ -97,7 +97,7 @@ class PourState:
     spilled: np.ndarray = field(default=None)
 
     @classmethod
-    def initial(cls, params: PourParams, theta0) -> "PourState":
+    def initial(cls, params: PourParams, theta0) -> PourState:
         n = params.n
         z = np.zeros(n)
         return cls(theta=np.broadcast_to(np.asarray(theta0, float), (n,)).copy(), omega=z.copy(),

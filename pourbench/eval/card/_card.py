@@ -15,14 +15,12 @@ import copy
 import hashlib
 import itertools
 from collections import OrderedDict
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .._utils import atomic_path
-from ..data import SPLITS, PourDataset, default_fold, split
-from ._dtw import dtw_pairs
+from ...data import SPLITS, PourDataset, default_fold, split
+from ..metrics._dtw import dtw_pairs
 
 SPILL_THRESHOLD_ML = 0.5  # below this a "spill" is sensor-level dribble, not a spill
 RATIO_TOLERANCE = 0.10  # poured/target within +-10 % counts as on target
@@ -34,6 +32,11 @@ PAIR_CAP = 3000  # DTW pairs per family: enough for a stable median, a second or
 _WEIGHT_GUARD_LBF = 1e-3
 _FEATURE_SETS = ("z", "z+subject", "z+force")
 _TARGETS = ("peak_deg", "duration_s", "poured_ml")
+
+
+def _describe(x):
+    q = np.percentile(x, [0, 25, 50, 75, 100])
+    return {"min": q[0], "q25": q[1], "median": q[2], "q75": q[3], "max": q[4], "mean": float(np.mean(x))}
 
 
 def card_stats(ds: PourDataset) -> tuple[dict, np.ndarray, np.ndarray]:
@@ -81,124 +84,6 @@ def card_stats(ds: PourDataset) -> tuple[dict, np.ndarray, np.ndarray]:
             stats["splits"][name] = {"error": str(exc)}
     stats["realism"] = realism_stats(ds)
     return stats, seconds, peak
-
-
-def _describe(x):
-    q = np.percentile(x, [0, 25, 50, 75, 100])
-    return {"min": q[0], "q25": q[1], "median": q[2], "q75": q[3], "max": q[4], "mean": float(np.mean(x))}
-
-
-def format_card(ds: PourDataset, stats: dict) -> str:
-    """The card as text (markdown-ish), from :func:`card_stats`' ``stats``."""
-    lines = [f"# Dataset card: {ds.source}", "", f"trials: {stats['n_trials']}   sampling: {1 / ds.dt:.0f} Hz", ""]
-    for key, counts in stats["counts"].items():
-        lines.append(f"{key} ({len(counts)}): " + ", ".join(f"{k}={v}" for k, v in counts.items()))
-    for key, unit in (("length_s", "s"), ("peak_deg", "deg")):
-        d = stats[key]
-        lines.append(f"{key}: min {d['min']:.2f}  q25 {d['q25']:.2f}  median {d['median']:.2f}  "
-                     f"q75 {d['q75']:.2f}  max {d['max']:.2f} {unit}")
-    lines += ["", "per material (medians): n, length s, peak deg, angle when 30 % had left (deg)"]
-    for m, d in stats["by_material"].items():
-        lines.append(f"  {m:8s} {d['n']:5d} {d['length_s']:7.2f} {d['peak_deg']:8.1f} {d['onset_deg']:8.1f}")
-    lines += ["", "default splits: held-out elements, train, test"]
-    for name, d in stats["splits"].items():
-        if "error" in d:
-            lines.append(f"  {name:24s} {d['error']}")
-        else:
-            lines.append(f"  {name:24s} {'+'.join(d['fold']):22s} {d['train']:5d} {d['test']:5d}")
-    if "realism" in stats:
-        lines += [""] + _format_realism(stats["realism"])
-    return "\n".join(lines)
-
-
-def plot_card(ds: PourDataset, seconds, peak, out_png) -> Path:
-    """Write the card's figure: examples and distributions on top, realism below.
-
-    The realism row reuses what :func:`card_stats` computed for the same dataset (the
-    last result is kept), so plotting after ``card_stats`` costs no second fit.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-
-    fig = plt.figure(figsize=(13, 10.5), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=[2, 1])
-    axes = top.subplots(2, 2)
-    rng = np.random.default_rng(0)
-    colors = {"water": "tab:blue", "beans": "tab:brown", "ice": "tab:cyan"}
-    for m in colors:
-        idx = np.flatnonzero(ds.meta["material"] == m)
-        for i in rng.choice(idx, min(3, idx.size), replace=False) if idx.size else []:
-            t = np.arange(ds.lengths[i]) * ds.dt
-            axes[0, 0].plot(t, ds.theta[i, : ds.lengths[i]], color=colors[m], lw=1)
-            axes[0, 1].plot(t, ds.force[i, : ds.lengths[i]], color=colors[m], lw=1, label=m)
-    axes[0, 0].set(xlabel="time (s)", ylabel="theta (deg)", title="example trials")
-    axes[0, 1].set(xlabel="time (s)", ylabel="force (lbf)")
-    handles, labels = axes[0, 1].get_legend_handles_labels()
-    uniq = dict(zip(labels, handles))
-    axes[0, 1].legend(uniq.values(), uniq.keys())
-    axes[1, 0].hist(seconds, bins=30, color="gray")
-    axes[1, 0].set(xlabel="trial length (s)", ylabel="trials")
-    for m in colors:
-        k = (ds.meta["material"] == m).to_numpy()
-        if k.any():
-            axes[1, 1].hist(peak[k], bins=30, alpha=0.6, color=colors[m], label=m)
-    axes[1, 1].set(xlabel="peak angle (deg)", ylabel="trials")
-    axes[1, 1].legend()
-    _plot_realism(bottom.subplots(1, 3), *_realism_cached(ds, seed=0))
-    with atomic_path(out_png, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return Path(out_png)
-
-
-def _plot_realism(axes, summary: dict, details: dict) -> None:
-    """The realism row: predicted vs observed peak, DTW families, poured/target."""
-    ax = axes[0]
-    observed, predicted = details["peak_observed"], details["peak_oof_from_z"]
-    if predicted is not None:
-        ax.scatter(observed, predicted, s=4, alpha=0.4, color="tab:purple")
-        lo, hi = np.nanmin([observed.min(), predicted.min()]), np.nanmax([observed.max(), predicted.max()])
-        ax.plot([lo, hi], [lo, hi], color="k", lw=0.8)
-        ax.set_title(f"peak angle from z (out-of-fold), R^2 {_fmt(summary['r2']['peak_deg']['z'])}")
-    else:
-        ax.text(0.5, 0.5, "n/a", ha="center", va="center", transform=ax.transAxes)
-        ax.set_title("peak angle from z (out-of-fold)")
-    ax.set(xlabel="observed peak (deg)", ylabel="predicted peak (deg)")
-
-    ax = axes[1]
-    families = (("same combination", details["dtw_same"], "tab:green"),
-                ("different combination", details["dtw_different"], "tab:gray"),
-                ("nearest z, other combination", details["dtw_nearest_z"], "tab:red"))
-    present = [v for _, v, _ in families if v.size]
-    if present:
-        pooled = np.concatenate(present)
-        # DTW is heavily right-skewed (a few very different pours): log bins keep the
-        # bulk readable; zeros (identical copies) rule log bins out
-        log_scale = pooled.min() > 0 and pooled.max() > 10 * pooled.min()
-        bins = (np.geomspace(pooled.min(), pooled.max(), 41) if log_scale
-                else np.histogram_bin_edges(pooled, bins=40))
-        for label, values, color in families:
-            if values.size:
-                ax.hist(values, bins=bins, density=True, histtype="step", lw=1.5, color=color, label=label)
-        if log_scale:
-            ax.set_xscale("log")
-        ax.legend(fontsize=8)
-    else:
-        ax.text(0.5, 0.5, "n/a", ha="center", va="center", transform=ax.transAxes)
-    ax.set(xlabel="DTW of theta (deg)", ylabel="density", title="trajectory similarity")
-
-    ax = axes[2]
-    ratio = details["poured_over_target"]
-    if ratio is not None and ratio.size:
-        ax.hist(ratio, bins=40, color="tab:olive")
-        for edge in (1 - RATIO_TOLERANCE, 1 + RATIO_TOLERANCE):
-            ax.axvline(edge, color="k", lw=0.8, ls="--")
-    else:
-        ax.text(0.5, 0.5, "n/a (no target/poured volumes)", ha="center", va="center", transform=ax.transAxes)
-    ax.set(xlabel="poured / target volume", ylabel="trials", title="pouring accuracy")
 
 
 # -- realism -----------------------------------------------------------------------------
@@ -472,41 +357,3 @@ def _median_or_none(x) -> float | None:
     return float(np.median(x)) if len(x) else None
 
 
-def _fmt(x, spec: str = ".2f") -> str:
-    return "n/a" if x is None else format(x, spec)
-
-
-def _format_realism(r: dict) -> list[str]:
-    """The card's "## Realism" block, one line per number with what it means."""
-    r2, dtw, ratio = r["r2"], r["dtw"], r["ratio"]
-    lines = ["## Realism", "",
-             f"R^2 pooled over out-of-fold predictions, gradient boosting, {r['n_folds']}-fold GroupKFold "
-             f"over {r['n_groups']} cup x container x material combinations "
-             "(1 = the features fix the target, <= 0 = they say nothing on unseen combinations):"]
-    described = {"peak_deg": "peak angle", "duration_s": "duration", "poured_ml": "poured volume"}
-    for target, label in described.items():
-        s = r2[target]
-        lines.append(f"  R^2 of {label} from z: {_fmt(s['z'])} (z + subject: {_fmt(s['z+subject'])}; "
-                     f"z + first-half force: {_fmt(s['z+force'])})")
-    lines += ["",
-              "DTW of theta (deg), medians (same << different = combinations shape the pour):",
-              f"  same combination: {_fmt(dtw['same_median'])} ({dtw['n_same_pairs']} pairs)",
-              f"  different combinations: {_fmt(dtw['different_median'])} ({dtw['n_different_pairs']} pairs)",
-              f"  nearest z in another combination: {_fmt(dtw['nearest_z_median'])} "
-              f"({dtw['n_nearest_z']} trials)",
-              "  nearest-z other-combination trial closer than the median same-combination partner: "
-              + (f"{dtw['nearest_z_closer_fraction']:.2f} of {dtw['n_compared']} trials "
-                 "(high = z alone finds a look-alike pour)" if dtw["nearest_z_closer_fraction"] is not None
-                 else "n/a (no trial has both a same-combination partner and another combination)"),
-              ""]
-    spill = r["spill_fraction"]
-    lines.append(f"spilling trials (> {SPILL_THRESHOLD_ML} mL): "
-                 + ("n/a (no v_spilled_ml)" if spill is None else f"{spill:.1%}"))
-    if ratio is None:
-        lines.append("poured / target volume: n/a (no v_poured_ml / v_target_ml)")
-    else:
-        lines += [f"poured / target volume ({ratio['n']} trials): median {ratio['median']:.3f}, "
-                  f"IQR {ratio['q25']:.3f}-{ratio['q75']:.3f}, 5-95 % {ratio['q05']:.3f}-{ratio['q95']:.3f}",
-                  f"  within +-{RATIO_TOLERANCE:.0%} of target: {ratio['within_10pct']:.1%} "
-                  "(how accurately the subjects hit the requested amount)"]
-    return lines

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._physics import G_SI, PourParams, PourState, advance, sensor_force
+from ..sim import PourParams, PourState, advance, sensor_force
+from ..units import G_SI, LAB_DT  # the demonstrations are simulated at the force sensor's 1 kHz
 
-LAB_DT = 1e-3  # the demonstrations are simulated at the force sensor's 1 kHz
 
 
 @dataclass(frozen=True)

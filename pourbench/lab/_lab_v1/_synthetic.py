@@ -18,8 +18,7 @@ from ..._utils import child_seeds
 from ._demonstrator import LAB_DT, SUBJECTS, PolicyParams, simulate_demonstrations
 from ._geometry import cup_table
 from ._physics import G_SI, PourParams
-from .._ingest import LEVEL_SAMPLES, RawTrial, ingest, roll_for_tilt
-from .._schema import PourDataset
+from ...data import LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
 
 
 @dataclass(frozen=True)

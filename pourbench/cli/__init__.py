@@ -14,7 +14,8 @@ from pathlib import Path
 
 
 def _load_dataset(path, seed=0, lab="v2"):
-    from .data import PourDataError, load, synthetic_dataset
+    from ..data import PourDataError, load
+    from ..lab import synthetic_dataset
 
     if path is None:
         return synthetic_dataset(seed=seed, lab=lab)
@@ -27,7 +28,8 @@ def _load_dataset(path, seed=0, lab="v2"):
 
 
 def _cmd_data_generate(args):
-    from .data import save, simulate_lab, write_raw_dir
+    from ..data import save, write_raw_dir
+    from ..lab import simulate_lab
 
     ds, raws = simulate_lab(n_trials=args.n_trials, seed=args.seed, keep_raw=args.raw, lab=args.lab)
     out = save(ds, args.out)
@@ -40,8 +42,8 @@ def _cmd_data_generate(args):
 
 
 def _cmd_data_describe(args):
-    from ._utils import atomic_write_text
-    from .eval import card_stats, format_card, plot_card
+    from .._utils import atomic_write_text
+    from ..eval.card import card_stats, format_card, plot_card
 
     ds = _load_dataset(args.path, args.seed, args.lab)
     stats, seconds, peak = card_stats(ds)
@@ -56,7 +58,7 @@ def _cmd_data_describe(args):
 
 
 def _cmd_data_ingest(args):
-    from .data import ingest_dir, save
+    from ..data import ingest_dir, save
 
     ds = ingest_dir(args.raw_dir)
     out = save(ds, args.out)
@@ -65,7 +67,7 @@ def _cmd_data_ingest(args):
 
 
 def _cmd_methods(args):
-    from .methods import registry_report
+    from ..methods import registry_report
 
     print(registry_report())
     return 0
@@ -79,8 +81,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    from .data import LAB_VERSION, LAB_VERSIONS
+    from .. import __version__
+    from ..lab import LAB_VERSION, LAB_VERSIONS
 
     p = _Parser(prog="pourbench", description="Benchmark of pouring trajectory generators.",
                 epilog="exit codes: 0 ok; 1 some jobs failed (or compare found a difference); 2 usage or input error")
@@ -113,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("methods", help="list available methods")
     m.set_defaults(func=_cmd_methods)
 
-    from .eval._cli import add_eval_commands
+    from ._eval import add_eval_commands
 
     add_eval_commands(sub)
     return p
@@ -121,8 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from .data import PourDataError
-    from .eval import UsageError
+    from ..data import PourDataError
+    from ..eval import UsageError
 
     try:
         return int(args.func(args) or 0)

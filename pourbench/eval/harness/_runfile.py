@@ -35,10 +35,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._utils import atomic_write_text
-from ..data import SPLITS
-from ..methods import PRESETS, available_methods, get_method_class
-from ._harness import DEFAULT_METHODS
+from ..._utils import atomic_write_text
+from ...data import SPLITS
+from ...methods import PRESETS, InvalidParameterError, available_methods, default_methods, get_method_class
 
 FOLD_MODES = ("default", "all")
 ENVS = ("physics", "frc")
@@ -54,11 +53,12 @@ class UsageError(ValueError):
 class RunConfig:
     """The checked request of one run.
 
-    methods : list of labels, in order; variants : label -> registry name;
-    params : label -> parameters (the user's; never searched by the tuning).
+    methods : list of labels, in order (default: every built-in); variants : label ->
+    registry name; params : label -> parameters (the user's; never searched by the
+    tuning).  :meth:`check` validates it all (the harness calls it before any work).
     """
 
-    methods: list
+    methods: list = field(default_factory=lambda: list(default_methods()))
     variants: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)
     splits: list = field(default_factory=lambda: list(SPLITS))
@@ -71,6 +71,35 @@ class RunConfig:
 
     def base(self, label: str) -> str:
         return self.variants.get(label, label)
+
+    def check(self) -> RunConfig:
+        """Raise :class:`UsageError` for anything a run could not do (an unknown method,
+        split, fold mode, environment, preset or device; a parameter its method does not
+        declare or accept; a variant named like a method).  Returns ``self``."""
+        known = available_methods()
+        for label, base in self.variants.items():
+            _check_choice("method", base, known)
+            if label in known:
+                raise UsageError(f"variant {label!r} ({base}) may not take the name of the method {label!r}; "
+                                 "give it a name of its own, e.g. [methods." + f"{base}-custom]")
+        for label in self.methods:
+            if label not in self.variants:
+                _check_choice("method", label, sorted(set(known) | set(self.variants)))
+            _check_params(label, self.base(label), self.params.get(label, {}))
+        for sp in self.splits:
+            _check_choice("split", sp, SPLITS)
+        if isinstance(self.folds, bool) or not (self.folds in FOLD_MODES
+                                                or (isinstance(self.folds, int) and self.folds >= 1)):
+            raise UsageError(f"unknown fold mode {self.folds!r}; accepted: default, all, or a number K >= 1 (K folds "
+                             "spread over the elements)")
+        _check_choice("environment", self.env, ENVS)
+        if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
+            raise UsageError(f"seeds must be a whole number >= 1, got {self.seeds!r}")
+        if not isinstance(self.tune, bool):
+            raise UsageError(f"tune must be true or false, got {self.tune!r}")
+        _check_choice("preset", self.preset, sorted(PRESETS))
+        _check_choice("device", self.device, DEVICES)
+        return self
 
     def to_toml(self) -> str:
         lines = ["# the run that produced this results directory (pourbench run --config run.toml)"]
@@ -135,6 +164,25 @@ def read_run_file(path) -> dict:
     return data
 
 
+def _check_params(label: str, base: str, params: dict) -> None:
+    """A method's parameters: names it has, values its constraints accept (no work done:
+    the class is imported, nothing is fitted)."""
+    if not params:
+        return  # nothing to check: the class (and torch, for the LSTM) is imported later
+    cls = get_method_class(base)
+    accepted = cls._param_names()
+    for name in params:
+        if name not in accepted:
+            raise UsageError(f"unknown parameter {name!r} of method {label!r} ({base}); "
+                             f"accepted: {', '.join(accepted) or '(none)'}")
+    try:
+        cls(**params).validate_params()
+    except InvalidParameterError as exc:
+        raise UsageError(str(exc).replace(f"method {cls.name!r}", f"method {label!r}", 1)) from None
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"method {label!r}: {exc}") from None
+
+
 def _check_choice(what, value, accepted):
     if value not in accepted:
         raise UsageError(f"unknown {what} {value!r}; accepted: {', '.join(map(str, accepted))}")
@@ -161,7 +209,7 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
         if base != label:
             variants[label] = base
         params[label] = spec
-    labels = list(methods) if methods else (list(file_methods) or list(DEFAULT_METHODS))
+    labels = list(methods) if methods else (list(file_methods) or list(default_methods()))
     for label in labels:
         if label not in variants:
             _check_choice("method", label, sorted(set(known) | set(variants)))
@@ -173,20 +221,6 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
         if label not in labels:
             raise UsageError(f"--set {item!r}: {label!r} is not among the methods of this run ({', '.join(labels)})")
         params.setdefault(label, {})[name] = parse_value(value)
-    for label in labels:
-        if not params.get(label):
-            continue  # nothing to check: the class (and torch, for the LSTM) is imported later
-        base = variants.get(label, label)
-        cls = get_method_class(base)
-        accepted = cls._param_names()
-        for name in params.get(label, {}):
-            if name not in accepted:
-                raise UsageError(f"unknown parameter {name!r} of method {label!r} ({base}); "
-                                 f"accepted: {', '.join(accepted) or '(none)'}")
-        try:
-            cls(**params[label])
-        except (TypeError, ValueError) as exc:
-            raise UsageError(f"method {label!r}: {exc}") from None
     cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
                     params={k: v for k, v in params.items() if k in labels and v})
     given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune,
@@ -195,20 +229,9 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
         value = value if value is not None else data.get(key)
         if value is not None:
             setattr(cfg, key, list(value) if key == "splits" else value)
-    for sp in cfg.splits:
-        _check_choice("split", sp, SPLITS)
     if isinstance(cfg.folds, str) and cfg.folds.isdigit():
         cfg.folds = int(cfg.folds)
-    if isinstance(cfg.folds, bool) or not (cfg.folds in FOLD_MODES or (isinstance(cfg.folds, int) and cfg.folds >= 1)):
-        raise UsageError(f"unknown fold mode {cfg.folds!r}; accepted: default, all, or a number K >= 1 (K folds "
-                         "spread over the elements)")
-    _check_choice("environment", cfg.env, ENVS)
-    if not isinstance(cfg.seeds, int) or isinstance(cfg.seeds, bool) or cfg.seeds < 1:
-        raise UsageError(f"seeds must be a whole number >= 1, got {cfg.seeds!r}")
-    if not isinstance(cfg.tune, bool):
-        raise UsageError(f"tune must be true or false, got {cfg.tune!r}")
-    _check_choice("preset", cfg.preset, sorted(PRESETS))
-    _check_choice("device", cfg.device, DEVICES)
+    cfg.check()
     if cfg.device == "cuda":
         import torch
 

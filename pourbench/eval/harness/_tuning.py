@@ -9,7 +9,7 @@ the W1-ratio of the DTW histograms and the median absolute pour error.  The chos
 configuration is then fitted on the whole training set by the harness.
 
 * **Budget.**  Every tuned method gets at most :data:`TUNING_BUDGET` configurations (its
-  search space, :data:`SEARCH_SPACES`, lists them in order); a parameter the user fixed is
+  search space, its class's ``search_space()``, lists them in order); a parameter the user fixed is
   not searched (candidates that differ only in it collapse into one).  ``knn`` has
   nothing to tune; ``force-servo``'s constants are physical guesses, fixed on purpose.
 * **The LSTMs** (``lstm``, ``lstm-robust``): their epochs are chosen by the same inner
@@ -34,36 +34,25 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..data import PourDataError, PourDataset, split
-from ..methods import get_method, rollout
-from ..sim import PhysicsEnv
-from ._dtw import dtw_matrix
-from ._outcome import outcome
-from ._scores import matrix_scores
+from ...data import PourDataError, PourDataset, split
+from ...methods import get_method, get_method_class, rollout
+from ...sim import PhysicsEnv
+from ..metrics._dtw import dtw_matrix
+from ..metrics._outcome import outcome
+from ..metrics._scores import matrix_scores
 
 TUNING_BUDGET = 4
 TUNING_SEED = 0  # the tuning's fits and noise; its choice is shared by every seed of a job
 MIN_INNER_TEST = 6
 MAX_INNER_TEST = 60
-SEARCH_SPACES = {
-    "dmp": [{"n_basis": 40, "weights_fit": "lwr"}, {"n_basis": 20, "weights_fit": "lwr"},
-            {"n_basis": 40, "weights_fit": "lsq"}, {"n_basis": 20, "weights_fit": "lsq"}],
-    "gmr": [{"n_neighbors": 15, "n_components": 8}, {"n_neighbors": 8, "n_components": 8},
-            {"n_neighbors": 30, "n_components": 8}, {"n_neighbors": 15, "n_components": 12}],
-    "gmr-ds": [{"n_components": 10, "return_tau": 0.3}, {"n_components": 6, "return_tau": 0.3},
-               {"n_components": 16, "return_tau": 0.3}, {"n_components": 10, "return_tau": 0.6}],
-    "fpca": [{"n_components": 6}, {"n_components": 3}, {"n_components": 10}, {"n_components": 15}],
-    "promp": [{"n_basis": 20, "reg_covar": 1e-4}, {"n_basis": 10, "reg_covar": 1e-4},
-              {"n_basis": 30, "reg_covar": 1e-4}, {"n_basis": 20, "reg_covar": 1e-2}],
-    "mean": [{"barycenter": False}, {"barycenter": True}],
-}
 
 
 def candidates(method: str, fixed: dict, budget: int = TUNING_BUDGET) -> list[dict]:
-    """The configurations searched for ``method``: its space without the parameters the
-    user fixed (duplicates removed), at most ``budget``; ``[{}]`` when nothing is searched."""
+    """The configurations searched for ``method``: its own space (the class's
+    ``search_space()``) without the parameters the user fixed (duplicates removed), at most
+    ``budget``; ``[{}]`` when nothing is searched."""
     out = []
-    for cand in SEARCH_SPACES.get(method, [{}]):
+    for cand in get_method_class(method).search_space() or [{}]:
         free = {k: v for k, v in cand.items() if k not in fixed}
         if free not in out:
             out.append(free)

@@ -1,4 +1,10 @@
-"""CLI commands of the evaluation side (``run``, ``figures``, ``compare``)."""
+"""CLI commands of the evaluation side (``run``, ``figures``, ``compare``, ``robustness``).
+
+No command writes into a committed folder by default: ``run`` writes into
+``results/local/<name>``, ``figures`` into ``RESULTS/figures``, ``robustness`` into
+``results/local/robustness``; the make targets that regenerate committed results name
+them explicitly (``results/README.md``).
+"""
 
 from __future__ import annotations
 
@@ -7,12 +13,9 @@ from pathlib import Path
 
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS, PourDataError, load
-from ._compare import compare_results
-from ._figures import make_figures
-from ._harness import run_benchmark
-from ._records import job_files, load_records
-from ._report import time_breakdown
-from ._runfile import ENVS, UsageError, build_config
+from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, build_config, run_benchmark
+from ..eval.records import job_files, label_by_config, load_records
+from ..eval.report import compare_results, make_figures, time_breakdown
 
 
 def _csv(value):
@@ -38,7 +41,7 @@ def _cmd_run(args):
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.data is not None:
         _check_data(args.data)
-    out = args.out or f"results/{args.name}"
+    out = args.out or str(DEFAULT_OUT.parent / args.name)
     Path(out).mkdir(parents=True, exist_ok=True)
     cfg.write(out)
     if args.profile:
@@ -47,11 +50,9 @@ def _cmd_run(args):
 
         prof = cProfile.Profile()
         prof.enable()
-    report = run_benchmark(methods=cfg.methods, splits=cfg.splits, fold_mode=cfg.folds, seeds=cfg.seeds,
-                           preset=cfg.preset, env=cfg.env, data=args.data, out_dir=out, jobs=args.jobs,
-                           backend=args.backend, scheduler=args.scheduler, force=args.force,
-                           progress=not args.quiet, method_params=cfg.params, variants=cfg.variants,
-                           figures_dir=args.figures, tune=cfg.tune, device=cfg.device)
+    report = run_benchmark(cfg, data=args.data, out_dir=out, jobs=args.jobs, backend=args.backend,
+                           scheduler=args.scheduler, force=args.force, progress=not args.quiet,
+                           figures_dir=args.figures, reuse=tuple(args.reuse))
     if args.profile:
         prof.disable()
         stats_path = Path(out) / "profile.txt"
@@ -59,14 +60,15 @@ def _cmd_run(args):
             pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
 
         # jobs skipped as already done report the time they took when they ran
-        paths = [d["path"] for d in report.done] + list(report.skipped)
+        paths = report.record_paths()
         table = time_breakdown(load_records(paths)[0], report.phases)
         atomic_write_text(Path(out) / "time_breakdown.md", table)
         print(table)
         print(f"cProfile of the parent process (use --jobs 1 to include the jobs' own calls): {stats_path}")
     for note in report.notes:
         print(f"pourbench: note: {note}")
-    print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done, "
+    reused = f", {len(report.reused)} taken from {', '.join(args.reuse)}" if report.reused else ""
+    print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done{reused}, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
     if not args.figures:
         print(f"figures: pourbench figures {out} --out DIR")
@@ -90,15 +92,21 @@ def _finished_records(results):
 
 
 def _cmd_figures(args):
-    paths = make_figures(_finished_records(args.results), args.out)
-    print(f"wrote {len(paths)} figures to {args.out}/")
+    records = _finished_records(args.results)
+    out = args.out or str(Path(args.results) / "figures")
+    split = sorted({r.method for r in label_by_config(records)} - {r.method for r in records})
+    if split:
+        print("pourbench: note: a method ran with several configurations in this folder; drawn apart as "
+              + ", ".join(split))
+    paths = make_figures(records, out)
+    print(f"wrote {len(paths)} figures to {out}/")
     return 0
 
 
 def _cmd_compare(args):
     for d in (args.run, args.reference):
         _finished_records(d)
-    c = compare_results(args.run, args.reference)
+    c = compare_results(args.run, args.reference, common_only=args.common)
     print(c.to_markdown())
     if c.missing:
         print(f"missing from {args.run}: " + ", ".join("/".join(map(str, j)) for j in c.missing[:10])
@@ -108,7 +116,8 @@ def _cmd_compare(args):
 
 
 def _cmd_robustness(args):
-    from ._robustness import robustness_markdown, run_robustness
+    from ..eval.harness import run_robustness
+    from ..eval.report import robustness_markdown
 
     try:
         seeds = [int(x) for x in _csv(args.lab_seeds)]
@@ -124,10 +133,15 @@ def _cmd_robustness(args):
     Path(args.out).mkdir(parents=True, exist_ok=True)
     cfg.write(args.out)
     metrics = list(dict.fromkeys([args.metric, "w1_ratio", "pour_error_pct"]))
-    results = run_robustness(seeds, args.out, metrics=metrics, figures_dir=args.figures, methods=cfg.methods,
-                             splits=cfg.splits, fold_mode=cfg.folds, seeds=cfg.seeds, preset=cfg.preset,
-                             env=cfg.env, jobs=args.jobs, progress=not args.quiet, tune=cfg.tune,
-                             method_params=cfg.params, variants=cfg.variants, device=cfg.device)
+    reuse = {}
+    for item in args.reuse:
+        seed, eq, folder = item.partition("=")
+        if not eq or not seed.strip().isdigit() or not Path(folder).is_dir():
+            raise UsageError(f"--reuse {item!r}: expected LAB_SEED=RESULTS_DIR with an existing folder, "
+                             "e.g. 0=results/default")
+        reuse.setdefault(int(seed), []).append(folder)
+    results = run_robustness(seeds, args.out, metrics=metrics, figures_dir=args.figures, reuse=reuse, config=cfg,
+                             jobs=args.jobs, progress=not args.quiet)
     print("\n".join(robustness_markdown(r) for r in results.values()))
     print(f"-> {Path(args.out) / 'robustness.md'}")
     return 0
@@ -153,13 +167,16 @@ def add_eval_commands(sub) -> None:
                    help="a run file: methods and named variants with parameters, splits, folds, seeds, preset, "
                         "env, tune (options given here override it); saved as OUT/run.toml")
     r.add_argument("--data", help="dataset PATH (default: the synthetic lab, seed 0)")
-    r.add_argument("--out", help="output directory (default: results/<name>)")
+    r.add_argument("--out", help="output directory (default: results/local/<name>, git-ignored)")
     r.add_argument("--name", default="default", help="run name when --out is not given")
     r.add_argument("--jobs", type=int, default=2, help="parallel jobs (processes or Dask workers; default 2)")
     r.add_argument("--backend", choices=("loky", "dask"), default="loky",
                    help="loky: processes on this machine (default); dask: a Dask cluster (see --scheduler)")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
+    r.add_argument("--reuse", action="append", default=[], metavar="RESULTS_DIR",
+                   help="take finished records of the same jobs (same key) from another results folder instead "
+                        "of computing them (nothing is copied; repeatable)")
     r.add_argument("--no-tune", action="store_true",
                    help="fit every method with its default (or given) parameters, without the inner validation "
                         "on training elements that chooses them (see README, 'Tuning')")
@@ -171,7 +188,8 @@ def add_eval_commands(sub) -> None:
     r.set_defaults(func=_cmd_run)
     f = sub.add_parser("figures", help="draw the figures of a results directory")
     f.add_argument("results", help="a results directory (the --out of a run)")
-    f.add_argument("--out", default="paper_figs", help="where the figures go (default: paper_figs)")
+    f.add_argument("--out", help="where the figures go (default: RESULTS/figures; the committed ones: "
+                                  "make figures)")
     f.set_defaults(func=_cmd_figures)
     rb = sub.add_parser("robustness", help="the same protocol on several lab draws: does the ranking hold?",
                         description="Run the benchmark on synthetic labs drawn with each --lab-seeds seed (into "
@@ -191,9 +209,15 @@ def add_eval_commands(sub) -> None:
     rb.add_argument("--jobs", type=int, default=2)
     rb.add_argument("--no-tune", action="store_true")
     rb.add_argument("--quiet", action="store_true")
-    rb.add_argument("--out", default="results/robustness", help="output directory (default: results/robustness)")
+    rb.add_argument("--reuse", action="append", default=[], metavar="LAB_SEED=RESULTS_DIR",
+                    help="refer to that folder's finished records of lab draw LAB_SEED's jobs instead of computing "
+                         "them (e.g. 0=results/default; repeatable)")
+    rb.add_argument("--out", default="results/local/robustness",
+                    help="output directory (default: results/local/robustness, git-ignored)")
     rb.set_defaults(func=_cmd_robustness)
     c = sub.add_parser("compare", help="does a run reproduce another? per metric, the largest difference")
     c.add_argument("run", help="the results directory to check")
     c.add_argument("reference", help="the results directory to compare with (e.g. results/default)")
+    c.add_argument("--common", action="store_true",
+                   help="judge only the jobs both hold (a run of part of the reference); the others are counted")
     c.set_defaults(func=_cmd_compare)

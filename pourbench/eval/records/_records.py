@@ -11,21 +11,19 @@ a file from a newer schema is refused with the version it needs.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Iterable
 from os import PathLike
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from .._utils import atomic_write_text
+from ..._utils import atomic_write_text
+from ..metrics import units
 
 SCHEMA_VERSION = 1
-UNITS = {"w1": "deg", "w1_ratio": "1", "jsd": "bits", "ks": "1", "paired_dtw": "deg",
-         "pour_error_ml": "mL", "pour_error_pct": "%", "spill_ml": "mL", "success": "fraction",
-         "stopped": "fraction", "stopped_tilted": "fraction", "cut": "fraction", "out_of_range": "fraction",
-         "length_ratio": "1"}
 
 
 @dataclass
@@ -39,7 +37,7 @@ class JobRecord:
     method, split, fold, seed, env, preset : the job's coordinates
     params, config : the method's parameters and full identity (class + parameters)
     dataset_hash, version : the data and the pourbench version it ran on
-    metrics : dict  metric -> value (see :data:`UNITS`); ``None`` when failed
+    metrics : dict  metric -> value (see :data:`~pourbench.eval.metrics.METRICS`); ``None`` when failed
     n_train, n_test : int  trials on each side of the split
     histogram : dict  ``edges``, ``h1``, ``h2``, ``h2_overflow`` (the paper's figure)
     per_trial : dict  per test trial: ``trial_id``, ``paired_dtw``, outcome metrics, ``length``
@@ -62,7 +60,7 @@ class JobRecord:
     config: dict = field(default_factory=dict)
     dataset_hash: str = ""
     version: str = ""
-    units: dict = field(default_factory=lambda: dict(UNITS))
+    units: dict = field(default_factory=units)
     metrics: dict | None = None
     n_train: int = 0
     n_test: int = 0
@@ -151,3 +149,41 @@ def load_records(paths: Iterable[str | PathLike]) -> tuple[list[JobRecord], list
             continue
         (ok if rec.ok else failed).append(rec)
     return ok, failed
+
+
+def config_id(record: JobRecord) -> str:
+    """A short digest of the method configuration a record was computed with (its
+    registry name and parameters): two records of one label with different configs
+    are different results."""
+    cfg = record.config or {}
+    ident = {"method": cfg.get("method", record.method), "params": cfg.get("params", record.params)}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:8]
+
+
+def _config_difference(configs: list[dict]) -> list[str]:
+    """Per config, the parameters in which it differs from the others, as ``name=value``."""
+    keys = sorted({k for c in configs for k in c.get("params", {})})
+    varying = [k for k in keys if len({json.dumps(c.get("params", {}).get(k), sort_keys=True, default=str)
+                                       for c in configs}) > 1]
+    return [",".join(f"{k}={c.get('params', {}).get(k)!r}" for k in varying) or c.get("method", "?")
+            for c in configs]
+
+
+def label_by_config(records: list[JobRecord]) -> list[JobRecord]:
+    """The records with each label that holds several configurations split into one label
+    per configuration (``mean [barycenter=True]``), so that no table or figure averages
+    different configurations; records of a label with one configuration keep it.  Returns
+    copies; the records given are left alone."""
+    by_label: dict[str, dict[str, dict]] = {}
+    for r in records:
+        by_label.setdefault(r.method, {})[config_id(r)] = r.config or {}
+    names = {}
+    for label, configs in by_label.items():
+        if len(configs) == 1:
+            names.update({(label, cid): label for cid in configs})
+            continue
+        ids = sorted(configs)
+        for cid, diff in zip(ids, _config_difference([configs[c] for c in ids])):
+            names[label, cid] = f"{label} [{diff}]"
+    return [r if names[r.method, config_id(r)] == r.method else replace(r, method=names[r.method, config_id(r)])
+            for r in records]

@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import itertools
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from ..data import SPLITS
-from ._records import JobRecord
-from ._stats import PER_TRIAL, resolved_pairs, w1_intervals
+from ...data import SPLITS
+from ..records import JobRecord
+from ..metrics import METRICS
+from ._stats import resolved_pairs, w1_intervals
 
 
 def cell_means(records: list[JobRecord], metric: str) -> dict:
@@ -72,10 +72,10 @@ def _resolved_pairs(records: list[JobRecord], metric: str) -> dict | None:
     """``split -> pairs`` (frozensets) one draw resolves, by the report's criterion
     (:func:`~pourbench.eval._stats.resolved_pairs`); ``None`` where the metric has no
     intervals."""
-    if metric == "w1_ratio":
+    if METRICS[metric].interval == "w1_bootstrap":
         if not w1_intervals(records):
             return None
-    elif metric not in PER_TRIAL:
+    elif not METRICS[metric].paired_test:
         return None
     return resolved_pairs(records, metric)
 
@@ -103,19 +103,15 @@ def robustness_markdown(result: dict) -> str:
 def plot_rank_agreement(result: dict, path) -> None:
     """Per split, each method's rank on every lab draw (a line per method across the
     draws): crossing lines are orderings that do not survive another draw."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .._utils import atomic_path
+    from ..._plotting import colormap, figure, save_png
 
     splits = list(result["per_split"])
     seeds = result["lab_seeds"]
     methods = sorted({m for v in result["per_split"].values() for m in v["means"][seeds[0]]})
-    colours = dict(zip(methods, plt.cm.tab10(np.linspace(0, 1, 10))[:len(methods)] if len(methods) <= 10
-                       else plt.cm.tab20(np.linspace(0, 1, len(methods)))))
-    fig, axes = plt.subplots(1, len(splits), figsize=(2.1 * len(splits) + 1.5, 3.8), sharey=True, squeeze=False)
+    colours = dict(zip(methods, colormap("tab10")(np.linspace(0, 1, 10))[:len(methods)] if len(methods) <= 10
+                       else colormap("tab20")(np.linspace(0, 1, len(methods)))))
+    fig = figure(figsize=(2.1 * len(splits) + 1.5, 3.8))
+    axes = fig.subplots(1, len(splits), sharey=True, squeeze=False)
     for ax, sp in zip(axes[0], splits):
         v = result["per_split"][sp]
         here = list(v["means"][seeds[0]])
@@ -132,39 +128,6 @@ def plot_rank_agreement(result: dict, path) -> None:
     fig.legend(handles, labels, loc="center right", fontsize=7, frameon=False)
     fig.suptitle(f"rank agreement between lab draws: median Kendall tau {result['median_tau']:.2f}", fontsize=9)
     fig.tight_layout(rect=(0, 0, 1 - 1.3 / fig.get_figwidth(), 1))
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
 
 
-def run_robustness(lab_seeds, out_dir, metrics=("w1_ratio", "pour_error_pct"), figures_dir=None,
-                   datasets: dict | None = None, **run_kwargs) -> dict:
-    """Run the benchmark once per lab seed into ``out_dir/lab-<seed>`` (resumable) and
-    write ``out_dir/robustness.md`` (a section per metric, the first the headline);
-    returns ``metric -> rank_agreement result``.  With ``figures_dir``, one rank plot per
-    metric, ``robustness_<metric>.png``.  ``datasets`` (draw -> dataset file) compares
-    recorded datasets instead of synthetic labs (e.g. two recording sessions); its keys
-    then name the draws."""
-    from .._utils import atomic_write_text
-    from ._harness import run_benchmark
-    from ._records import job_files, load_records
-
-    if isinstance(metrics, str):
-        metrics = (metrics,)
-    out = Path(out_dir)
-    runs = {}
-    for seed in (list(datasets) if datasets is not None else lab_seeds):
-        d = out / f"lab-{seed}"
-        if datasets is not None:
-            run_benchmark(out_dir=d, data=datasets[seed], **run_kwargs)
-        else:
-            run_benchmark(out_dir=d, data_seed=seed, **run_kwargs)
-        runs[seed] = load_records(job_files(d))[0]
-    results = {m: rank_agreement(runs, m) for m in dict.fromkeys(metrics)}
-    atomic_write_text(out / "robustness.md", "\n".join(robustness_markdown(r) for r in results.values()))
-    if figures_dir is not None:
-        Path(figures_dir).mkdir(parents=True, exist_ok=True)
-        for m, r in results.items():
-            if r["per_split"]:
-                plot_rank_agreement(r, Path(figures_dir) / f"robustness_{m}.png")
-    return results

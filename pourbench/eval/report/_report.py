@@ -10,16 +10,16 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .._utils import atomic_write_text
-from ..data import SPLITS
-from ._records import JobRecord, load_records
-from ._stats import (PER_TRIAL, metric_intervals, orderings_markdown, paired_tests, significance_markdown,
-                     summary_markdown)
+from ..._utils import atomic_write_text
+from ...data import SPLITS
+from ..metrics import report_metrics
+from ..records import JobRecord, config_id, load_records
+from ._stats import PER_TRIAL, metric_intervals, paired_tests
+from ._tables import orderings_markdown, significance_markdown, summary_markdown
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 # every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
-REPORT_METRICS = ("w1_ratio", "paired_dtw", "pour_error_pct", "spill_ml", "success", "stopped", "stopped_tilted",
-                  "cut", "out_of_range")
+REPORT_METRICS = report_metrics()
 
 
 def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
@@ -27,7 +27,7 @@ def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
     rows = []
     for r in records:
         for metric, value in r.metrics.items():
-            rows.append({"method": r.method, "split": r.split, "fold": r.fold_name,
+            rows.append({"method": r.method, "config": config_id(r), "split": r.split, "fold": r.fold_name,
                          "seed": r.seed, "metric": metric, "value": value,
                          "unit": r.units.get(metric, ""), "n_test": r.n_test, "n_train": r.n_train,
                          "env": r.env, "dataset_hash": r.dataset_hash, "version": r.version,

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._utils import atomic_path, atomic_write_text
-from ..data import SPLITS
-from ._stats import metric_intervals, plot_critical_difference, rank_test
-from ._records import JobRecord
+from ..._utils import atomic_write_text
+from ...data import SPLITS
+from ._stats import metric_intervals, rank_test
+from ..records import JobRecord, label_by_config
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
@@ -21,15 +21,25 @@ SPLIT_TITLES = {
 }
 
 
-def _plt():
-    import matplotlib
+class _Figures:
+    """pyplot's ``subplots`` and ``close`` on figures of our own (see :mod:`pourbench._plotting`)."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    @staticmethod
+    def subplots(nrows=1, ncols=1, figsize=None, **kwargs):
+        from ..._plotting import subplots
+
+        return subplots(nrows, ncols, figsize=figsize, **kwargs)
+
+    @staticmethod
+    def close(fig):
+        fig.clear()
+
+
+def _plt():
     import seaborn as sns
 
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
-    return plt, sns
+    return _Figures, sns
 
 
 def method_colors(methods):
@@ -41,10 +51,9 @@ def method_colors(methods):
 
 
 def _save(fig, path):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=150, format="png", bbox_inches="tight")
+    from ..._plotting import save_png
+
+    save_png(fig, path, dpi=150, bbox_inches="tight")
 
 
 def _hist_axes(ax, rec, color):
@@ -78,8 +87,9 @@ DIGEST_FILE = ".records_digest"
 def records_digest(records: list[JobRecord]) -> str:
     """What the figures depend on: the records (a key fixes a record's content) and the
     code that draws them (this module and the statistics of ``_stats``)."""
-    h = hashlib.sha256(Path(__file__).read_bytes())
-    h.update((Path(__file__).parent / "_stats.py").read_bytes())
+    h = hashlib.sha256()
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.read_bytes())
     for key in sorted(r.key for r in records):
         h.update(key.encode())
     return h.hexdigest()[:16]
@@ -98,6 +108,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     :func:`figures_up_to_date`)."""
     if not records:
         raise ValueError("no finished job records to draw")
+    records = label_by_config(records)  # one label per configuration: never averaged together
     plt, sns = _plt()
     out_dir = Path(out_dir)
     chosen = _first_seed(records)
@@ -209,7 +220,7 @@ def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None
     (W1-ratio: the jobs' bootstrap; per-trial metrics: the bootstrap over test trials).
     W1-ratio on a log axis (it spans orders of magnitude).  Returns False (and draws
     nothing) where no cell has an interval."""
-    cells = metric_intervals(records, metric)
+    cells = metric_intervals(label_by_config(records), metric)
     if not cells:
         return False
     plt, _ = _plt()
@@ -238,3 +249,33 @@ def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None
     _save(fig, path)
     plt.close(fig)
     return True
+
+
+def plot_critical_difference(result: dict, path, title: str) -> None:
+    """A critical-difference diagram (average ranks on an axis, cliques as bars)."""
+    from ..._plotting import save_png, subplots
+
+    methods, avg, cd = result["methods"], np.asarray(result["avg_rank"]), result["cd"]
+    k = len(methods)
+    order = np.argsort(avg)
+    fig, ax = subplots(figsize=(8, 1.2 + 0.28 * k))
+    ax.set_xlim(1, k)
+    ax.set_ylim(0, k + 2)
+    ax.invert_xaxis()
+    ax.set_yticks([])
+    ax.spines[["left", "right", "bottom"]].set_visible(False)
+    ax.xaxis.set_ticks_position("top")
+    for pos, i in enumerate(order):
+        y = k - pos
+        ax.plot([avg[i], avg[i]], [k + 1, y], color="0.4", lw=0.8)
+        ax.text(avg[i], y, f" {methods[i]} ({avg[i]:.2f})", va="center", ha="right", fontsize=8)
+    for j, clique in enumerate(result["cliques"]):
+        r = [avg[methods.index(m)] for m in clique]
+        ax.plot([min(r), max(r)], [k + 1.4 + 0.25 * j] * 2, color="k", lw=3)
+    if np.isfinite(cd):
+        ax.plot([k, k - cd], [0.4, 0.4], color="tab:red", lw=2)
+        ax.text(k - cd / 2, 0.55, f"CD = {cd:.2f}", ha="center", fontsize=8, color="tab:red")
+    ax.set_title(f"{title}: average rank over {result['n_blocks']} (split, fold) blocks, Friedman p = "
+                 f"{result['friedman_p']:.2g}", fontsize=9)
+    fig.tight_layout()
+    save_png(fig, path, dpi=110)

@@ -36,15 +36,13 @@ from collections import defaultdict
 import numpy as np
 from scipy import stats
 
-from ..data import SPLITS
-from ._records import JobRecord
+from ...data import SPLITS
+from ..metrics import METRICS
+from ..records import JobRecord
 
-PER_TRIAL = {"pour_error_pct": "pour_error_pct", "paired_dtw": "paired_dtw"}  # the paired tests' metrics
-# every metric a job computes from per-trial values, with its statistic over the trials:
-# the test-trial bootstrap of cell_intervals resamples these
-TRIAL_STATISTICS = {"pour_error_pct": "median_abs", "paired_dtw": "median", "spill_ml": "mean", "success": "mean",
-                    "stopped": "mean", "stopped_tilted": "mean", "cut": "mean", "out_of_range": "mean"}
-FRACTIONS = {"success", "stopped", "stopped_tilted", "cut", "out_of_range"}  # their intervals stay within [0, 1]
+# the paired tests' metrics, and those whose cells get the test-trial bootstrap (the registry says)
+PER_TRIAL = tuple(m.name for m in METRICS.values() if m.paired_test)
+TRIAL_BOOTSTRAP = tuple(m.name for m in METRICS.values() if m.interval == "trial_bootstrap")
 N_BOOT = 2000
 ALPHA = 0.05
 # Studentised range / sqrt(2) at alpha 0.05 for k = 2..10 methods (Demšar 2006, table 5)
@@ -53,12 +51,11 @@ NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.
 
 
 def _per_trial(rec: JobRecord, metric: str) -> np.ndarray:
-    values = np.asarray(rec.per_trial[metric], float)
-    return np.abs(values) if TRIAL_STATISTICS[metric] == "median_abs" else values
+    return METRICS[metric].trial_values(rec.per_trial[metric])
 
 
 def _statistic(metric: str):
-    return np.mean if TRIAL_STATISTICS[metric] == "mean" else np.median
+    return np.mean if METRICS[metric].mean_statistic else np.median
 
 
 def _grouped(records):
@@ -82,7 +79,7 @@ def _jobs_half_width(values) -> float:
 
 def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, seed: int = 0) -> dict:
     """``(method, split) -> (estimate, low, high)`` of a per-trial ``metric`` (one of
-    ``TRIAL_STATISTICS``: the median absolute pour error, the median paired DTW, the mean
+    ``TRIAL_BOOTSTRAP``: the median absolute pour error, the median paired DTW, the mean
     of spill, success and the rollout endings; see the module docstring): the test-trial
     bootstrap of the seed mean (folds of a split pooled by averaging their bootstraps),
     widened by the jobs' t half-width."""
@@ -104,7 +101,7 @@ def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, 
         boot = np.mean([p[1] for p in parts], axis=0)
         lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
         h = _jobs_half_width(job_values[key])
-        top = 1.0 if metric in FRACTIONS else np.inf
+        top = 1.0 if METRICS[metric].fraction else np.inf
         out[key] = (est, max(float(lo) - h, 0.0), min(float(hi) + h, top))
     return out
 
@@ -131,9 +128,10 @@ def w1_intervals(records: list[JobRecord]) -> dict:
 def metric_intervals(records: list[JobRecord], metric: str) -> dict:
     """``(method, split) -> (value, low, high)`` for any metric that has intervals
     (:func:`w1_intervals` or :func:`cell_intervals`); ``{}`` for one that has none."""
-    if metric == "w1_ratio":
+    kind = METRICS[metric].interval
+    if kind == "w1_bootstrap":
         return w1_intervals(records)
-    return cell_intervals(records, metric) if metric in TRIAL_STATISTICS else {}
+    return cell_intervals(records, metric) if kind == "trial_bootstrap" else {}
 
 
 def holm(p_values) -> np.ndarray:
@@ -292,136 +290,3 @@ def split_orderings(records: list[JobRecord], metric: str, cells: dict | None = 
     return out
 
 
-def _ordering_text(ordered, flags) -> str:
-    text = f"{ordered[0][0]} {ordered[0][1]:.3g}"
-    for (m, v), resolved in zip(ordered[1:], flags):
-        text += f" {'<' if resolved else '≈'} {m} {v:.3g}"
-    return text
-
-
-def summary_markdown(records: list[JobRecord], tests: dict | None = None) -> list[str]:
-    """The report's summary: the differences that are significant, and only those.
-    ``tests``: metric -> :func:`paired_tests` rows, where the caller has them."""
-    tests = tests or {}
-    phrases = []
-    n_blocks = 0
-    for metric, label in (("w1_ratio", "W1-ratio"), ("pour_error_pct", "pour error")):
-        res = rank_test(records, metric)
-        n_blocks = max(n_blocks, res["n_blocks"])
-        dom = rank_dominance(res)
-        if not res["avg_rank"]:
-            continue
-        if dom:
-            phrases.append(f"by {label}, " + "; ".join(
-                f"{', '.join(better)} {'ranks' if len(better) == 1 else 'rank'} above {', '.join(worse)}"
-                for better, worse in dom))
-        else:
-            phrases.append(f"by {label}, no method's average rank differs from another's by more than the CD")
-    if not phrases:
-        return []
-    lines = ["## summary", "",
-             f"Significant at alpha 0.05 over the {n_blocks} (split, fold) blocks (Nemenyi critical difference "
-             "on average ranks; see *significance*): " + "; ".join(phrases) + ".  No other ordering of the "
-             "tables below is resolved over the splits; per split, the orderings that the intervals and paired "
-             "tests resolve are marked in *orderings per split*.", ""]
-    n_sig = {}
-    for metric in ("pour_error_pct", "paired_dtw"):
-        rows = tests[metric] if metric in tests else paired_tests(records, metric)
-        n_sig[metric] = (sum(r["significant"] for r in rows), len(rows))
-    lines += [f"Per split (Wilcoxon signed-rank, Holm): {n_sig['pour_error_pct'][0]} of {n_sig['pour_error_pct'][1]} "
-              f"method pairs differ significantly in pour error and {n_sig['paired_dtw'][0]} of "
-              f"{n_sig['paired_dtw'][1]} in paired DTW.", ""]
-    return lines
-
-
-def orderings_markdown(records: list[JobRecord], intervals: dict | None = None,
-                       tests: dict | None = None) -> list[str]:
-    """Per split, the methods in order with ``<`` where the order is resolved and ``≈``
-    where not.  ``intervals``, ``tests``: metric -> intervals / :func:`paired_tests` rows,
-    where the caller has them."""
-    intervals, tests = intervals or {}, tests or {}
-    lines = ["## orderings per split", "",
-             "Methods from best to worst; `a < b`: resolved (w1_ratio: the 95 % intervals do not "
-             "overlap, a conservative test; pour_error_pct: Wilcoxon signed-rank significant after Holm, and for "
-             "a method with several seeds the intervals, which carry the seeds' spread, do not overlap), "
-             "`a ≈ b`: not resolved.  Only neighbours are compared: in `a ≈ b ≈ c`, a and c may still differ.",
-             ""]
-    for metric in ("w1_ratio", "pour_error_pct"):
-        orders = split_orderings(records, metric, intervals.get(metric), tests.get(metric))
-        if not orders:
-            continue
-        lines += [f"### {metric}", "", "| split | ordering | resolved neighbour pairs |", "|---|---|---|"]
-        for sp, (ordered, flags) in orders.items():
-            lines.append(f"| {sp} | {_ordering_text(ordered, flags)} | {sum(flags)} of {len(flags)} |")
-        lines.append("")
-    return lines
-
-
-def plot_critical_difference(result: dict, path, title: str) -> None:
-    """A critical-difference diagram (average ranks on an axis, cliques as bars)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .._utils import atomic_path
-
-    methods, avg, cd = result["methods"], np.asarray(result["avg_rank"]), result["cd"]
-    k = len(methods)
-    order = np.argsort(avg)
-    fig, ax = plt.subplots(figsize=(8, 1.2 + 0.28 * k))
-    ax.set_xlim(1, k)
-    ax.set_ylim(0, k + 2)
-    ax.invert_xaxis()
-    ax.set_yticks([])
-    ax.spines[["left", "right", "bottom"]].set_visible(False)
-    ax.xaxis.set_ticks_position("top")
-    for pos, i in enumerate(order):
-        y = k - pos
-        ax.plot([avg[i], avg[i]], [k + 1, y], color="0.4", lw=0.8)
-        ax.text(avg[i], y, f" {methods[i]} ({avg[i]:.2f})", va="center", ha="right", fontsize=8)
-    for j, clique in enumerate(result["cliques"]):
-        r = [avg[methods.index(m)] for m in clique]
-        ax.plot([min(r), max(r)], [k + 1.4 + 0.25 * j] * 2, color="k", lw=3)
-    if np.isfinite(cd):
-        ax.plot([k, k - cd], [0.4, 0.4], color="tab:red", lw=2)
-        ax.text(k - cd / 2, 0.55, f"CD = {cd:.2f}", ha="center", fontsize=8, color="tab:red")
-    ax.set_title(f"{title}: average rank over {result['n_blocks']} (split, fold) blocks, Friedman p = "
-                 f"{result['friedman_p']:.2g}", fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-
-
-def significance_markdown(records: list[JobRecord], tests: dict | None = None) -> list[str]:
-    """The report's significance section (lines of Markdown); ``tests``: metric ->
-    :func:`paired_tests` rows, where the caller has them."""
-    tests = tests or {}
-    lines = ["## significance", "",
-             "Average ranks over the (split, fold) blocks (1 = best; a method's value in a block is its mean "
-             "over seeds), Friedman test and Nemenyi critical difference at alpha 0.05 (Demšar 2006).  The "
-             "blocks share test trials and training sets, so the Friedman p-value is optimistic; the per-split "
-             "paired tests below are the evidence.", ""]
-    for metric in ("w1_ratio", "pour_error_pct"):
-        res = rank_test(records, metric)
-        if not res["avg_rank"]:
-            continue
-        ranked = sorted(zip(res["avg_rank"], res["methods"]))
-        lines.append(f"- **{metric}**: " + ", ".join(f"{m} {r:.2f}" for r, m in ranked)
-                     + f"; Friedman p = {res['friedman_p']:.2g}, CD = {res['cd']:.2f}; not resolved "
-                       f"(within CD): " + ("; ".join("{" + ", ".join(c) + "}" for c in res["cliques"]) or "none"))
-    lines += ["", "Per split, Wilcoxon signed-rank on per-trial values (mean over seeds), Holm-adjusted over the "
-              "pairs of the split: the pairs whose difference is significant (alpha 0.05), better one first.", ""]
-    for metric in ("pour_error_pct", "paired_dtw"):
-        rows = tests[metric] if metric in tests else paired_tests(records, metric)
-        lines += [f"### {metric}", "", "| split | significant pairs (better < worse) | unresolved pairs |",
-                  "|---|---|---|"]
-        for sp in [s for s in SPLITS if any(r["split"] == s for r in rows)]:
-            sig = [r for r in rows if r["split"] == sp and r["significant"]]
-            txt = ", ".join(f"{r['a']} < {r['b']}" if r["median_diff"] < 0 else f"{r['b']} < {r['a']}"
-                            for r in sig)
-            n_un = sum(1 for r in rows if r["split"] == sp and not r["significant"])
-            lines.append(f"| {sp} | {txt or '—'} | {n_un} |")
-        lines.append("")
-    return lines

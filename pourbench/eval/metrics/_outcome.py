@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data import PourDataset
-from ..sim import PhysicsEnv
+from ...data import PourDataset
+from ...sim import PhysicsEnv
 
 SUCCESS_TOLERANCE = 0.10  # relative pour error
 SPILL_TOLERANCE_ML = 1e-6

@@ -23,12 +23,10 @@ import numpy as np
 import pandas as pd
 
 from .._utils import child_seeds
-from ..sim._demonstrator import LAB_DT, SUBJECTS, PolicyParams, simulate_demonstrations
-from ..sim._geometry import G_MM, cup_table
-from ..sim._materials import MATERIALS
-from ..sim._physics import G_SI, HIDDEN_FIELDS, PourParams
-from ._ingest import LEVEL_SAMPLES, RawTrial, ingest, roll_for_tilt
-from ._schema import PourDataset
+from ..data import LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
+from ..sim import HIDDEN_FIELDS, MATERIALS, PourParams, cup_table
+from ..units import G_MM, G_SI, LAB_DT, TRACKER_HZ
+from ._demonstrator import SUBJECTS, PolicyParams, simulate_demonstrations
 
 LAB_VERSIONS = ("v1", "v2")
 LAB_VERSION = "v2"
@@ -265,8 +263,8 @@ def _raw_streams(meta, params, theta_1k, force_1k, n_steps, final_volume, seed) 
         full_kg = cup_kg + params.rho[i] * row.v_init_ml / 1000.0
         final_kg = cup_kg + params.rho[i] * final_volume[i] / 1e6
         # tracker at 60 Hz on the pour's clock
-        m = int(np.floor((n - 1) * LAB_DT * 60.0)) + 1
-        t = np.arange(m) / 60.0
+        m = int(np.floor((n - 1) * LAB_DT * TRACKER_HZ)) + 1
+        t = np.arange(m) / TRACKER_HZ
         theta = np.interp(t, np.arange(n) * LAB_DT, theta_1k[i, :n])
         pitch = rng.normal(0, 1.0) + 0.8 * np.sin(2 * np.pi * t / rng.uniform(3, 6))
         yaw = rng.uniform(-20, 20) + rng.normal(0, 0.3) * t
@@ -377,10 +375,13 @@ def simulate_lab(n_trials: int = 1138, seed: int = 0, keep_raw: bool = False,
 
 def lab_fingerprint(seed: int = 0, n_trials: int = 1138, lab: str = LAB_VERSION) -> str:
     """A digest of everything :func:`synthetic_dataset` depends on: its arguments and the
-    source of the lab (``pourbench/data``, ``pourbench/sim``).  Equal fingerprints mean an
-    equal dataset, so a saved copy can stand in for regenerating it (~25 s)."""
+    source of the lab (``pourbench/lab``, ``pourbench/data``, ``pourbench/sim``, the units).
+    Equal fingerprints mean an equal dataset, so a saved copy can stand in for
+    regenerating it (~25 s)."""
     h = hashlib.sha256(f"{seed}|{n_trials}|{lab}".encode())
-    for package in (Path(__file__).parent, Path(__file__).parents[1] / "sim"):
+    root = Path(__file__).parents[1]
+    h.update((root / "units.py").read_bytes())
+    for package in (root / "lab", root / "data", root / "sim"):
         for src in sorted(package.rglob("*.py")):
             h.update(src.relative_to(package.parent).as_posix().encode())
             h.update(src.read_bytes())

@@ -1,0 +1,231 @@
+"""One job: fit, roll out, score, write its record; and the caches jobs share.
+
+Every job writes one JSON file atomically into ``OUT/jobs/`` named by its key
+(:meth:`~pourbench.eval.harness.JobSpec.key`).  The test-vs-test DTW matrix of each
+(split, fold), the tuning's choice and the learned frc environment are cached in
+``OUT/cache/``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+import traceback
+from collections.abc import Sequence
+from os import PathLike as _OsPathLike
+from pathlib import Path
+
+import numpy as np
+from filelock import FileLock, Timeout
+
+from ... import __version__
+from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
+from ...data import PourDataset, load, split
+from ...methods import get_method, get_method_class, rollout
+from ...sim import PhysicsEnv
+from ..metrics import bootstrap_w1_ratio, dtw_matrix, histogram, matrix_scores, out_of_range, outcome, summarise, units
+from ..records import JobRecord, read_job, write_job
+from ._plan import JobSpec
+from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, select_checkpoint, tune
+
+N_EXAMPLES = 6
+PathLike = str | _OsPathLike
+
+
+def _cache_path(out_dir, kind, split_name, fold, dataset_hash, suffix):
+    return Path(out_dir) / "cache" / f"{kind}__{split_name}__{'-'.join(fold)}__{dataset_hash}{suffix}"
+
+
+_DATASETS: dict = {}
+
+
+def register_dataset(path: str, dataset: PourDataset) -> None:
+    """Let jobs in this process use ``dataset`` for ``path`` without reading it again."""
+    _DATASETS[path] = dataset
+
+
+def _dataset(path):
+    if path not in _DATASETS:
+        _DATASETS[path] = load(path)
+    return _DATASETS[path]
+
+
+def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fold: Sequence[str],
+                    dataset_hash: str, n_jobs: int | None = None) -> np.ndarray:
+    """DTW between every pair of test trials of (split, fold), cached on disk."""
+    p = _cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
+    if p.exists():
+        try:
+            return np.load(p, allow_pickle=False)
+        except Exception:
+            p.unlink()
+    _, test = split(dataset, split_name, fold)
+    D = dtw_matrix(test.theta_list(), n_jobs=n_jobs)
+    with atomic_path(p, suffix=".npy") as tmp:
+        with open(tmp, "wb") as fh:
+            np.save(fh, D)
+    return D
+
+
+def force_model(out_dir: PathLike, train: PourDataset, split_name: str, fold: Sequence[str], seed: int, preset: str,
+                dataset_hash: str, progress: bool = False):
+    """The ``frc`` network of (split, fold, seed), trained once and cached."""
+    import joblib
+
+    from ...methods import ForceModel  # torch: imported only when the learned environment is asked for
+
+    p = _cache_path(out_dir, f"frc-{preset}-s{seed}", split_name, fold, dataset_hash, ".joblib")
+    if p.exists():
+        try:
+            return joblib.load(p)
+        except Exception:
+            p.unlink()
+    model = ForceModel(preset=preset, progress=progress).fit(train, seed=seed)
+    with atomic_path(p, suffix=".joblib") as tmp:
+        joblib.dump(model, tmp)
+    return model
+
+
+def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
+    """The job's tuned parameters: chosen once per (method config, split, fold) with
+    :data:`~pourbench.eval._tuning.TUNING_SEED` and shared by every seed (the seeds
+    measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
+    ident = json.dumps({"config": spec.config, "tuning": candidates(spec.method, spec.params),
+                        "budget": TUNING_BUDGET, "version": __version__}, sort_keys=True)
+    digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
+    p = _cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(p) + ".lock"):
+        if p.exists():
+            try:
+                got = json.loads(p.read_text())
+                return got["params"], {**got["record"], "cached": True}
+            except (ValueError, KeyError):
+                p.unlink()
+        params, record = tune(spec.method, spec.params, train, spec.split, TUNING_SEED)
+        atomic_write_text(p, json.dumps({"params": params, "record": record}, default=float))
+    return params, record
+
+
+def _configure_worker(n):
+    """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``)."""
+    import numba
+    import torch
+
+    retain_freed_memory()
+    torch.set_num_threads(max(1, n))
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+
+
+def run_job(spec: JobSpec, wait: bool = True) -> dict:
+    """Fit, roll out and score one job; write its record atomically; return a short status.
+
+    Holds a lock on the job (``OUT/locks/``, an OS file lock: the kernel releases it when
+    its process dies, so a killed run leaves no stale lock) while it runs.  A job locked by
+    another run on the same results directory is, with ``wait=False``, left to it (status
+    ``"busy"``); with ``wait=True`` this run waits and then takes the finished record
+    instead of computing the job again.
+    """
+    lock = FileLock(Path(spec.out_dir) / "locks" / (spec.path.stem + ".lock"), timeout=-1 if wait else 0)
+    Path(lock.lock_file).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        lock.acquire()
+    except Timeout:
+        return {"path": str(spec.path), "status": "busy", "error": None}
+    try:
+        if spec.path.exists():
+            try:
+                done = read_job(spec.path)
+            except ValueError:
+                done = None
+            if done is not None and done.ok:
+                return {"path": str(spec.path), "status": "ok", "error": None}
+        return _run_job(spec)
+    finally:
+        lock.release()
+
+
+def _run_job(spec: JobSpec) -> dict:
+    t_start = time.perf_counter()
+    record = JobRecord(key=spec.key(), status="ok", method=spec.name, split=spec.split, fold=list(spec.fold),
+                       seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,
+                       dataset_hash=spec.dataset_hash, version=__version__, units=units())
+    try:
+        _configure_worker(spec.threads)
+        ds = _dataset(spec.dataset_path)
+        train, test = split(ds, spec.split, spec.fold)
+        D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
+        t0 = time.perf_counter()
+        params, tuning = dict(spec.params), None
+        checkpointed = spec.tune and get_method_class(spec.method).get_tag("checkpoint_selection")
+        if spec.tune and not checkpointed:
+            # chosen on the training trials only; the lab's ground truth serves the validation
+            # rollouts (as a robot would), never the fit
+            params, tuning = tuned_params(spec, train)
+        tune_s = time.perf_counter() - t0
+        method = get_method(spec.method, **params)
+        t0 = time.perf_counter()
+        if checkpointed:
+            # early stopping: trained on the inner fold's training trials, the checkpoint
+            # chosen closed loop on the held-out training elements
+            tuning = select_checkpoint(method, train, spec.split, spec.seed)
+        else:
+            # methods see what a real lab records, never the synthetic lab's ground truth
+            method.fit(train.recorded(), seed=spec.seed)
+        fit_s = time.perf_counter() - t0
+        if spec.env == "physics":
+            env = PhysicsEnv(test, noise=True, seed=spec.seed)
+        elif spec.env == "frc":
+            frc = force_model(spec.out_dir, train, spec.split, spec.fold, spec.seed, spec.preset,
+                              spec.dataset_hash)
+            env = frc.force_env(test.context)
+        else:
+            raise ValueError(f"unknown environment {spec.env!r}")
+        t0 = time.perf_counter()
+        r = rollout(method, env, test.context, test.theta[:, 0], t_max=ds.t_max)
+        rollout_s = time.perf_counter() - t0
+        if not np.isfinite(r.theta).all():
+            raise FloatingPointError("generated trajectories contain NaN or inf")
+        gen = r.theta_list()
+        t0 = time.perf_counter()
+        D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
+        scores, h1, edges = matrix_scores(D_test, D2)
+        w1_interval = bootstrap_w1_ratio(D_test, D2, seed=spec.seed)
+        paired = np.diag(D2)
+        scoring_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        out = outcome(test, r.theta, r.lengths, r.stopped)
+        train_max = float(max(t.max() for t in train.theta_list()))
+        out["out_of_range"] = out_of_range(r.theta, r.lengths, train_max)
+        outcome_s = time.perf_counter() - t0
+        metrics = summarise(scores, {"paired_dtw": paired, **out, "length_ratio": r.lengths / test.lengths})
+        bad = [k for k, v in metrics.items() if not np.isfinite(v)]
+        if bad:
+            raise FloatingPointError(f"non-finite metrics: {bad}")
+        ex = np.arange(min(N_EXAMPLES, len(test)))
+        record.metrics = metrics
+        record.n_train, record.n_test = len(train), len(test)
+        record.histogram = {"edges": edges.tolist(), "h1": histogram(h1, edges).tolist(),
+                            "h2": histogram(D2.ravel(), edges).tolist(),
+                            "h2_overflow": float(np.mean(D2.ravel() > edges[-1]))}
+        record.per_trial = {"trial_id": test.trial_ids, "paired_dtw": np.round(paired, 5).tolist(),
+                            **{k: np.round(np.asarray(v, float), 4).tolist() for k, v in out.items()},
+                            "length": r.lengths.tolist()}
+        record.examples = {"trial_id": [test.trial_ids[i] for i in ex],
+                           "generated": [np.round(gen[i], 2).tolist() for i in ex],
+                           "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
+        record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
+                        "tuning": tuning, "device": params.get("device", "cpu"),
+                        "intervals": {"w1_ratio": list(w1_interval)},
+                        "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train)}
+        record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
+                         "outcome_s": outcome_s}
+    except Exception as exc:
+        record.status, record.metrics = "failed", None
+        record.error, record.traceback = f"{type(exc).__name__}: {exc}", traceback.format_exc()
+    record.wall_s = time.perf_counter() - t_start
+    write_job(record, spec.path)
+    return {"path": str(spec.path), "status": record.status, "error": record.error}
+
+
