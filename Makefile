@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results full robustness test lint bench figures diagnosis clean
+.PHONY: setup run results full robustness test lint bench figures diagnosis docs clean
 
 # TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
 # that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
@@ -23,23 +23,22 @@ setup: $(STAMP)
 # the main job: the default benchmark computed here, from scratch, into a git-ignored
 # directory (rerun: it resumes), then compared with the committed results/default
 run: $(STAMP)
-	$(BIN)/pourbench run --out results/local --figures results/local/figures
-	$(BIN)/pourbench compare results/local results/default
+	$(BIN)/pourbench run --out results/local/default --figures results/local/default/figures
+	$(BIN)/pourbench compare results/local/default results/default
 
+# The targets below WRITE COMMITTED FOLDERS on purpose (results/README.md lists them):
 # regenerate the committed results (results/default, paper_figs) after a change
 results: $(STAMP)
 	$(BIN)/pourbench run --out results/default --figures paper_figs --profile
 
 # the full protocol (3 folds per split; hours on 2 cores, see README "Where the time goes")
 full: $(STAMP)
-	$(BIN)/pourbench run --config protocols/full.toml --out results/full
+	$(BIN)/pourbench run --config protocols/full.toml --out results/local/full
 
-# the default protocol on lab draws 0 and 1 (lab 0 resumes from a copy of results/default's
-# jobs where they are there): rank agreement in results/robustness, rank plots in paper_figs
+# the default protocol on lab draws 0 and 1 (lab 0's jobs are results/default's, referred to,
+# not copied): rank agreement in results/robustness, rank plots in paper_figs
 robustness: $(STAMP)
-	mkdir -p results/robustness/lab-0
-	[ -d results/robustness/lab-0/jobs ] || cp -r results/default/jobs results/robustness/lab-0/
-	$(BIN)/pourbench robustness --lab-seeds 0,1 --out results/robustness --figures paper_figs
+	$(BIN)/pourbench robustness --lab-seeds 0,1 --reuse 0=results/default --out results/robustness --figures paper_figs
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
@@ -48,6 +47,10 @@ test: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/pourbench figures results/default --out paper_figs
 	$(BIN)/pourbench data describe --plot paper_figs/dataset_card.png > /dev/null
+
+# the result tables of README.md and docs/ (generated blocks) from the committed reports
+docs: $(STAMP)
+	$(BIN)/pourbench docs README.md docs/*.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check pourbench tests benchmarks examples

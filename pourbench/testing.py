@@ -142,12 +142,29 @@ class _ForceOffset(Environment):
 # -- the checks ----------------------------------------------------------------------------
 
 def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
-    """A subclass of TrajectoryGenerator with a string name and boolean flags."""
+    """A subclass of TrajectoryGenerator with a string name, known tags of the right kinds,
+    a search space and test parameters that name real parameters, and constraints on
+    parameters it has."""
     name = _name(generator)
     assert isinstance(generator, TrajectoryGenerator), \
         f"{name}: must subclass pourbench.methods.TrajectoryGenerator"
     assert isinstance(generator.name, str) and generator.name != "base", f"{name}: must set a class attribute `name`"
-    assert isinstance(generator.uses_force_feedback, bool), f"{name}: uses_force_feedback must be a bool"
+    cls = type(generator)
+    tags = cls.get_tags()
+    for tag in ("force_feedback", "stochastic", "learned", "closed_loop", "checkpoint_selection", "requires_torch"):
+        assert isinstance(tags[tag], bool), f"{name}: tag {tag} must be a bool, got {tags[tag]!r}"
+    assert tags["cost"] in ("light", "heavy"), f"{name}: tag cost must be 'light' or 'heavy', got {tags['cost']!r}"
+    params = set(generator.get_params())
+    for what, sets in (("search_space()", cls.search_space()), ("get_test_params()", cls.get_test_params())):
+        assert isinstance(sets, list) and sets and all(isinstance(s, dict) for s in sets), \
+            f"{name}: {what} must be a non-empty list of parameter dicts"
+        unknown = sorted({k for s in sets for k in s} - params)
+        assert not unknown, f"{name}: {what} names parameters it does not have: {unknown}"
+    unknown = sorted(set(cls._parameter_constraints) - params)
+    assert not unknown, f"{name}: _parameter_constraints names parameters it does not have: {unknown}"
+    if tags["checkpoint_selection"]:
+        assert callable(getattr(generator, "use_checkpoint", None)), \
+            f"{name}: tagged checkpoint_selection but has no use_checkpoint(i)"
 
 
 def check_no_work_in_init(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
@@ -294,8 +311,8 @@ def check_batch_order_independent(generator: TrajectoryGenerator, dataset: PourD
 
 
 def check_ignores_force_if_declared(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
-    """A method with ``uses_force_feedback = False`` is unaffected by the force after the first step."""
-    if generator.uses_force_feedback:
+    """A method whose tag ``force_feedback`` is False is unaffected by the force after the first step."""
+    if type(generator).get_tag("force_feedback"):
         return
     name = _name(generator)
     g = _fitted(generator, dataset)
@@ -303,7 +320,7 @@ def check_ignores_force_if_declared(generator: TrajectoryGenerator, dataset: Pou
     r1 = _reference_rollout(generator, dataset)
     r2 = _rollout(g, sub, t_max, env=_ForceOffset(PhysicsEnv(sub, noise=False)))
     assert np.array_equal(r1.theta, r2.theta), \
-        f"{name}: declares uses_force_feedback = False but its rollouts change with the force"
+        f"{name}: declares force_feedback = False but its rollouts change with the force"
 
 
 def check_save_load(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:

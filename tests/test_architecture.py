@@ -8,7 +8,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "pourbench"
-PUBLIC = ("pourbench.data", "pourbench.methods", "pourbench.eval", "pourbench.sim", "pourbench.testing")
+PUBLIC = ("pourbench.data", "pourbench.lab", "pourbench.methods", "pourbench.eval", "pourbench.eval.metrics",
+          "pourbench.eval.records", "pourbench.eval.report", "pourbench.eval.harness", "pourbench.eval.card",
+          "pourbench.sim", "pourbench.testing", "pourbench.units")
 
 
 def _module_name(path: Path) -> str:
@@ -85,15 +87,40 @@ def test_package_has_no_import_cycles():
 
 def test_the_cycle_check_can_fail():
     # an import inside a function counts (a circle dodged that way is still a circle)
-    found = {t for _, t in _imports(PACKAGE / "eval" / "_report.py", "def f():\n    from ._harness import x\n")}
-    assert "pourbench.eval._harness" in found
+    found = {t for _, t in _imports(PACKAGE / "eval" / "report" / "_report.py",
+                                    "def f():\n    from ..harness._jobs import x\n")}
+    assert "pourbench.eval.harness._jobs" in found
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
 
 
+def _layer_violations(order, graph):
+    bad = []
+    for name, deps in graph.items():
+        mine = [i for i, layer in enumerate(order) if name == layer or name.startswith(layer + ".")]
+        if not mine:
+            continue
+        for dep in deps:
+            theirs = [i for i, layer in enumerate(order) if dep == layer or dep.startswith(layer + ".")]
+            if theirs and theirs[0] > mine[0]:
+                bad.append(f"{name} imports {dep}")
+    return bad
+
+
+def test_eval_layers_point_one_way():
+    """metrics <- records <- report <- harness inside eval; the card uses metrics only."""
+    graph = {k: v for k, v in _graph().items() if k.startswith("pourbench.eval.")}
+    order = ["pourbench.eval.metrics", "pourbench.eval.records", "pourbench.eval.report", "pourbench.eval.harness"]
+    assert not _layer_violations(order, graph)
+    card = {d for k, v in graph.items() if k.startswith("pourbench.eval.card") for d in v
+            if d.startswith("pourbench.eval.") and not d.startswith("pourbench.eval.card")}
+    assert all(d.startswith("pourbench.eval.metrics") for d in card), card
+
+
 def test_layers_point_one_way():
-    """sim <- data <- methods <- eval: no lower layer imports a higher one."""
-    order = ["pourbench.sim", "pourbench.data", "pourbench.methods", "pourbench.eval"]
+    """units <- sim <- data <- lab <- methods <- eval <- cli: no lower layer imports a higher one."""
+    order = ["pourbench.units", "pourbench.sim", "pourbench.data", "pourbench.lab", "pourbench.methods",
+             "pourbench.eval", "pourbench.cli"]
     graph = _graph()
     bad = []
     for name, deps in graph.items():

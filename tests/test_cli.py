@@ -43,6 +43,17 @@ def _exit_code(argv) -> int:
     (["robustness", "--config", "no/such.toml"], "no/such.toml"),
     (["robustness", "--jobs", "0"], "--jobs must be >= 1"),
     (["figures", "no/such/dir"], "no such results directory"),
+    # values a method declares it does not accept: named with what is accepted, before any work
+    (["run", "--methods", "fpca", "--set", "fpca.n_components=-2"],
+     "method 'fpca': parameter n_components=-2 is not accepted; accepted: an integer in [1, 100]"),
+    (["run", "--methods", "fpca", "--set", "fpca.n_components=1000"], "n_components=1000 is not accepted"),
+    (["run", "--methods", "mean", "--set", "mean.barycenter=3"],
+     "parameter barycenter=3 is not accepted; accepted: true or false"),
+    (["run", "--methods", "dmp", "--set", "dmp.n_basis=-3"], "parameter n_basis=-3 is not accepted"),
+    (["run", "--methods", "dmp", "--set", "dmp.n_basis=100000"], "parameter n_basis=100000 is not accepted"),
+    (["run", "--methods", "dmp", "--set", 'dmp.weights_fit="bogus"'],
+     "parameter weights_fit='bogus' is not accepted; accepted: one of 'lsq', 'lwr'"),
+    (["run", "--methods", "lstm", "--set", "lstm.epochs={vel = -1}"], "parameter epochs={'vel': -1} is not accepted"),
     (["compare", "no/such/a", "no/such/b"], "no such results directory"),
 ])
 def test_usage_errors_are_one_line_and_exit_2_before_any_work(argv, message, capsys, tmp_path, monkeypatch):
@@ -51,8 +62,17 @@ def test_usage_errors_are_one_line_and_exit_2_before_any_work(argv, message, cap
     err = capsys.readouterr().err
     assert err.startswith("pourbench: error: ") and message in err and err.count("\n") == 1, err
     assert "Traceback" not in err
-    # found before any work: a run that had started would have written results/default/dataset.npz
+    # found before any work: a run that had started would have written its dataset.npz
     assert not (tmp_path / "results").exists()
+
+
+def test_a_variant_may_not_take_a_methods_name(tmp_path, capsys):
+    run_file = tmp_path / "run.toml"
+    run_file.write_text('[methods.knn]\nmethod = "mean"\n')
+    assert main(["run", "--config", str(run_file), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "variant 'knn' (mean) may not take the name of the method 'knn'" in err and err.count("\n") == 1
+    assert not (tmp_path / "r").exists()
 
 
 def test_a_file_that_is_not_a_dataset_is_a_usage_error(tmp_path, capsys):

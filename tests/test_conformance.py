@@ -6,22 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pourbench.methods import NotFittedError, OpenLoopGenerator, get_method
+from pourbench.methods import BUILTINS, NotFittedError, OpenLoopGenerator, get_method, get_method_class
 from pourbench.testing import CHECKS, check_generator, check_no_work_in_init, check_unfitted_raises, \
     parametrize_with_checks
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples" / "pourbench-example-plugin"))
 from pourbench_example import TrapezoidGenerator  # noqa: E402
 
-GENERATORS = [
-    get_method("lstm", preset="smoke", train_frc=False, progress=False),
-    get_method("lstm-robust", preset="smoke", epochs={"vel": 40, "stp": 20, "frc": 20}, dagger_epochs=10,
-               iterations=1, train_frc=False, progress=False),
-    get_method("force-servo"), get_method("dmp"), get_method("gmr", n_components=5),
-    get_method("gmr-ds", n_components=5), get_method("fpca"), get_method("promp", n_basis=10), get_method("knn"),
-    get_method("mean"),
-    get_method("mean", barycenter=True), TrapezoidGenerator(),
-]
+# straight from the registry: every built-in with each of its own test parameters
+GENERATORS = [get_method(name, **params) for name in BUILTINS for params in get_method_class(name).get_test_params()]
+GENERATORS += [TrapezoidGenerator(**params) for params in TrapezoidGenerator.get_test_params()]
 
 
 @parametrize_with_checks(GENERATORS)

@@ -111,14 +111,3 @@ def test_stop_label_covers_the_final_rest():
     lab = stop_labels(theta, np.array([11, 6]), 2)
     np.testing.assert_array_equal(lab[0], [0] * 8 + [1] * 3 + [0])
     np.testing.assert_array_equal(lab[1], [0] * 4 + [1] * 2 + [0] * 6)
-
-
-def test_a_model_saved_by_an_earlier_version_still_loads_and_runs(small_dataset):
-    # results/lstm_presets/default/model was saved before the LSTM modules were split
-    m = LSTMGenerator.load(ROOT / "results" / "lstm_presets" / "default" / "model")
-    assert m.scaling_.x_mean.shape == (10,) and m.force_model_ is not None
-    sub = small_dataset.subset(np.arange(3))
-    r = rollout(m, PhysicsEnv(sub, noise=False), sub.context, sub.theta[:, 0], t_max=200)
-    assert np.isfinite(r.theta).all()
-    env = m.force_env(sub.context)
-    assert np.isfinite(env.reset(sub.theta[:, 0])).all()

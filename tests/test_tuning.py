@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pourbench.data import save, split
-from pourbench.eval import (SEARCH_SPACES, TUNING_BUDGET, candidates, choose, inner_fold, read_job,
-                            run_benchmark)
+from pourbench.eval import TUNING_BUDGET, candidates, choose, inner_fold, read_job
+from tests.fakes import run_config
 from pourbench.methods import available_methods, get_method
 
 

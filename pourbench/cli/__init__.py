@@ -121,8 +121,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _configure_logging(quiet: bool) -> None:
+    """Diagnostics go through :mod:`logging` as ``pourbench: ...`` lines on stderr; with
+    ``--quiet`` third-party warnings are silenced too, in this process and in the job
+    workers it starts (they inherit ``PYTHONWARNINGS``)."""
+    import logging
+    import os
+    import warnings
+
+    logger = logging.getLogger("pourbench")
+    if not logger.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("pourbench: %(message)s"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.ERROR if quiet else logging.INFO)
+    if quiet:
+        warnings.simplefilter("ignore")
+        os.environ["PYTHONWARNINGS"] = "ignore"
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    _configure_logging(bool(getattr(args, "quiet", False)))
     from ..data import PourDataError
     from ..eval import UsageError
 

@@ -147,6 +147,28 @@ def _cmd_robustness(args):
     return 0
 
 
+def _cmd_docs(args):
+    from ..eval.report import fill_blocks
+
+    stale = []
+    for name in args.files:
+        path = Path(name)
+        if not path.is_file():
+            raise UsageError(f"{name}: no such file")
+        try:
+            text = path.read_text()
+            new = fill_blocks(text, args.root)
+        except ValueError as exc:
+            raise UsageError(f"{name}: {exc}") from None
+        if new != text:
+            stale.append(name)
+            if not args.check:
+                atomic_write_text(path, new)
+    verb = "out of date" if args.check else "rewritten"
+    print(f"{len(stale)} of {len(args.files)} file(s) {verb}" + (": " + ", ".join(stale) if stale else ""))
+    return 1 if args.check and stale else 0
+
+
 def add_eval_commands(sub) -> None:
     r = sub.add_parser("run", help="run the benchmark (resumes; see README)",
                        description="Run (or resume) the benchmark: every method x split x fold x seed.")
@@ -221,3 +243,8 @@ def add_eval_commands(sub) -> None:
     c.add_argument("--common", action="store_true",
                    help="judge only the jobs both hold (a run of part of the reference); the others are counted")
     c.set_defaults(func=_cmd_compare)
+    dc = sub.add_parser("docs", help="fill the result tables of README/docs files from the committed reports")
+    dc.add_argument("files", nargs="+", help="Markdown files with <!-- pourbench:table REPORT METRIC --> blocks")
+    dc.add_argument("--root", default=".", help="where the blocks' report paths start (default: .)")
+    dc.add_argument("--check", action="store_true", help="only say whether they are up to date (exit 1 if not)")
+    dc.set_defaults(func=_cmd_docs)

@@ -3,6 +3,7 @@ cluster, and the outputs; resumable, and never mixing results of another config.
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from ._jobs import demo_dtw_matrix, register_dataset, run_job
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
 from ._runfile import RunConfig
 
+log = logging.getLogger("pourbench")
 DEFAULT_OUT = Path("results") / "local" / "default"  # git-ignored: a run never writes a committed folder by default
 
 
@@ -121,7 +123,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
                 rec = read_job(spec.path)
             except ValueError as exc:
                 report.corrupt.append(str(exc))
-                print(f"pourbench: {exc}; recomputing", flush=True)
+                log.warning("%s; recomputing", exc)
                 spec.path.unlink()
                 rec = None
             if rec is not None and rec.ok:

@@ -8,6 +8,7 @@ figure, the CD diagrams and forest plots included); ``_compare`` (does a run rep
 another); ``_agreement`` (Kendall's tau between lab draws).
 """
 
+from ._blocks import fill_blocks, report_table
 from ._agreement import cell_means, plot_rank_agreement, rank_agreement, robustness_markdown
 from ._compare import TOLERANCES, Comparison, compare_results
 from ._figures import figures_up_to_date, make_figures, method_colors, plot_critical_difference, plot_forest
@@ -23,4 +24,5 @@ __all__ = [
     "make_figures", "figures_up_to_date", "method_colors", "plot_forest", "plot_critical_difference",
     "compare_results", "Comparison", "TOLERANCES",
     "rank_agreement", "robustness_markdown", "plot_rank_agreement", "cell_means",
+    "fill_blocks", "report_table",
 ]
