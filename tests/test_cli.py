@@ -159,7 +159,7 @@ def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_
         built.append(seed)
         return bench_dataset
 
-    monkeypatch.setattr("pourbench.eval._harness.synthetic_dataset", small_lab)
+    monkeypatch.setattr("pourbench.eval.harness._run.synthetic_dataset", small_lab)
     kw = dict(methods=["knn"], splits=["cup"], out_dir=tmp_path / "r", progress=False, tune=False,
               figures_dir=tmp_path / "figs")
     run_config(**kw)

@@ -311,13 +311,13 @@ def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data)
 
 
 def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, tmp_path):
-    from pourbench.eval import run_robustness
+    from pourbench.eval import RunConfig, run_robustness
 
     # two small "lab draws" (halves of one small lab) instead of two full synthetic labs,
     # whose generation is tested elsewhere
     halves = {k: save(bench_dataset.subset(np.arange(k, len(bench_dataset), 2)), tmp_path / f"half{k}.npz")
               for k in (0, 1)}
-    kw = dict(methods=["mean", "knn"], splits=["material", "cup+material"], tune=False, progress=False,
+    kw = dict(config=RunConfig(["mean", "knn"], splits=["material", "cup+material"], tune=False), progress=False,
               datasets=halves)
     both = run_robustness([0, 1], tmp_path, figures_dir=tmp_path / "figs", **kw)
     assert list(both) == ["w1_ratio", "pour_error_pct"]

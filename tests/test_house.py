@@ -76,7 +76,8 @@ def test_a_value_outside_the_constraints_fails_before_any_work(registered, bench
     from pourbench.methods import InvalidParameterError
 
     data = save(bench_dataset, tmp_path / "d.npz")
-    with pytest.raises(InvalidParameterError, match=r"'scaled-median': parameter scale=5 .*\(0, 2\)"):
+    # RunConfig.check names it (UsageError), before the dataset or any job
+    with pytest.raises(ValueError, match=r"'scaled-median': parameter scale=5 .*\(0, 2\)"):
         run_config(methods=["scaled-median"], method_params={"scaled-median": {"scale": 5}}, splits=["cup"],
                    data=data, out_dir=tmp_path / "r", progress=False)
     assert not list((tmp_path / "r").glob("jobs/*.json"))

@@ -144,7 +144,7 @@ def test_noise_strategies_add_one_perturbed_copy(lab):
     np.testing.assert_array_equal(xa[: len(x)], x)  # the clean demonstrations are kept
     assert not np.allclose(xa[len(x):, :, 0], x[..., 0])  # theta input perturbed
     np.testing.assert_array_equal(xa[len(x):, :, 1:], x[..., 1:])  # the force input is not
-    with pytest.raises(ValueError, match="unknown strategy"):
+    with pytest.raises(ValueError, match="parameter strategy='magic' is not accepted"):
         RobustLSTMGenerator(strategy="magic", **FAST).fit(lab)
 
 
