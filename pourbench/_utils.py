@@ -43,13 +43,6 @@ def retain_freed_memory() -> bool:
     return False
 
 
-def rng_from(seed) -> np.random.Generator:
-    """A numpy Generator from an int, a SeedSequence or a Generator."""
-    if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(seed)
-
-
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ""):
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
