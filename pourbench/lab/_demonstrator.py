@@ -102,6 +102,11 @@ class PolicyParams:
 def simulate_demonstrations(params: PourParams, policy: PolicyParams, max_seconds: float = 13.0):
     """Run the demonstrators and the physics together at 1 kHz.
 
+    One loop on purpose: every 1 ms step reads and updates a dozen state arrays of the
+    batch (the felt and seen signals, their delay lines, the phase of each trial, the
+    physics); split into functions they would be passed around a million times per
+    dataset, and the order of these updates is what makes the dataset bit-identical.
+
     Returns
     -------
     theta : ndarray, shape (n, n_steps)  rotation at every 1 kHz sample (deg)

@@ -187,6 +187,10 @@ class ProMP:
     def fit(self, Y, context=None, outputs=None):
         """Fit to demos.
 
+        One function on purpose: the joint Gaussian's standardisation, ridge fit of each
+        demo's weights, covariance with its jitter and the conditioning blocks share the
+        same index layout of ``[weights, outputs, context]``; apart they would pass it around.
+
         Parameters
         ----------
         Y : ndarray, shape (n_demos, n_steps), or a list of equal-length 1-D arrays

@@ -25,6 +25,7 @@ ENTRY_POINT_GROUP = "pourbench.methods"
 BUILTINS = {
     "lstm": "pourbench.methods._lstm:LSTMGenerator",
     "lstm-robust": "pourbench.methods._lstm_robust:RobustLSTMGenerator",
+    "force-servo": "pourbench.methods._force_servo:ForceServo",
     "dmp": "pourbench.methods._baselines:DMPGenerator",
     "gmr": "pourbench.methods._baselines:GMRGenerator",
     "gmr-ds": "pourbench.methods._baselines:GMRDynamicGenerator",
@@ -32,7 +33,6 @@ BUILTINS = {
     "promp": "pourbench.methods._baselines:ProMPGenerator",
     "knn": "pourbench.methods._baselines:KNNGenerator",
     "mean": "pourbench.methods._baselines:MeanGenerator",
-    "force-servo": "pourbench.methods._force_servo:ForceServo",
 }
 
 

@@ -147,6 +147,11 @@ def run_job(spec: JobSpec, wait: bool = True) -> dict:
 
 
 def _run_job(spec: JobSpec) -> dict:
+    """The job's phases in order (tune, fit, roll out, score, outcome) and its record.
+
+    One function on purpose: each phase is timed where it runs (``record.timing``), and
+    every phase's failure must end in the same failed record rather than a traceback.
+    """
     t_start = time.perf_counter()
     record = JobRecord(key=spec.key(), status="ok", method=spec.name, split=spec.split, fold=list(spec.fold),
                        seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,

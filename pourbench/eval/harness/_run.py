@@ -82,6 +82,37 @@ def _finished(path: Path) -> bool:
         return False
 
 
+def _triage(specs, force: bool, reuse: tuple, report: RunReport) -> tuple[list, list]:
+    """Which jobs to compute (``pending``) and every record path of the run (``paths``):
+    a finished record in this folder or in a ``reuse`` folder is taken; a corrupt one is
+    named, removed and recomputed; ``force`` recomputes everything."""
+    pending, paths = [], []
+    for spec in specs:
+        if force and spec.path.exists():
+            spec.path.unlink()  # recomputed, not taken from the lock's finished record
+        if spec.path.exists():
+            try:
+                rec = read_job(spec.path)
+            except ValueError as exc:
+                report.corrupt.append(str(exc))
+                log.warning("%s; recomputing", exc)
+                spec.path.unlink()
+                rec = None
+            if rec is not None and rec.ok:
+                report.skipped.append(str(spec.path))
+                paths.append(spec.path)
+                continue
+        other = None if force else next((Path(d) / "jobs" / spec.path.name for d in reuse
+                                         if _finished(Path(d) / "jobs" / spec.path.name)), None)
+        if other is not None:
+            report.reused.append(str(other))
+            paths.append(other)
+            continue
+        pending.append(spec)
+        paths.append(spec.path)
+    return pending, paths
+
+
 def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None = None,
                   out_dir: str | PathLike | None = None, jobs: int = 1, backend: str = "loky",
                   scheduler: str | None = None, force: bool = False, progress: bool = True, data_seed: int = 0,
@@ -114,30 +145,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     # a process killed mid-write leaves its temporary file (never a result): clear them
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
         leftover.unlink(missing_ok=True)
-    pending, paths = [], []
-    for spec in specs:
-        if force and spec.path.exists():
-            spec.path.unlink()  # recomputed, not taken from the lock's finished record
-        if spec.path.exists():
-            try:
-                rec = read_job(spec.path)
-            except ValueError as exc:
-                report.corrupt.append(str(exc))
-                log.warning("%s; recomputing", exc)
-                spec.path.unlink()
-                rec = None
-            if rec is not None and rec.ok:
-                report.skipped.append(str(spec.path))
-                paths.append(spec.path)
-                continue
-        other = None if force else next((Path(d) / "jobs" / spec.path.name for d in reuse
-                                         if _finished(Path(d) / "jobs" / spec.path.name)), None)
-        if other is not None:
-            report.reused.append(str(other))
-            paths.append(other)
-            continue
-        pending.append(spec)
-        paths.append(spec.path)
+    pending, paths = _triage(specs, force, reuse, report)
     # h1 once per (split, fold), with every core, before the jobs fan out
     t1 = time.perf_counter()
     for sp, fold in sorted({(s.split, s.fold) for s in pending}):

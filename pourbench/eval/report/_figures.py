@@ -104,6 +104,11 @@ def figures_up_to_date(records: list[JobRecord], out_dir: str | PathLike) -> boo
 def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path]:
     """Write every figure of the finished ``records`` into ``out_dir``; returns the paths.
 
+    Long on purpose: one pass that draws each figure in turn (a block each: the paper's
+    histograms per method, the heatmap, the examples, the pour-error boxes, the forest and
+    CD plots) from the same chosen records, methods and colours, so that every figure of
+    one folder agrees with the others.
+
     ``out_dir/.records_digest`` records what they were drawn from (see
     :func:`figures_up_to_date`)."""
     if not records:
