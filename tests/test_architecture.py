@@ -121,16 +121,7 @@ def test_layers_point_one_way():
     """units <- sim <- data <- lab <- methods <- eval <- cli: no lower layer imports a higher one."""
     order = ["pourbench.units", "pourbench.sim", "pourbench.data", "pourbench.lab", "pourbench.methods",
              "pourbench.eval", "pourbench.cli"]
-    graph = _graph()
-    bad = []
-    for name, deps in graph.items():
-        mine = [i for i, layer in enumerate(order) if name == layer or name.startswith(layer + ".")]
-        if not mine:
-            continue
-        for dep in deps:
-            theirs = [i for i, layer in enumerate(order) if dep == layer or dep.startswith(layer + ".")]
-            if theirs and theirs[0] > mine[0]:
-                bad.append(f"{name} imports {dep}")
+    bad = _layer_violations(order, _graph())
     assert not bad, bad
 
 

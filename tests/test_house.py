@@ -167,3 +167,35 @@ def test_the_design_module_map_names_every_module():
         if path.stem not in block:
             missing.append(rel.as_posix())
     assert not missing, f"docs/design.md section 2.1 does not name: {missing}"
+
+
+def test_a_jobs_key_holds_only_what_changes_its_result():
+    from pourbench.eval import JobSpec, job_params
+    from pourbench.methods import get_method
+
+    def spec(method, preset="default", env="physics", **user):
+        params = job_params(method, user, {"preset": preset, "device": "cpu"})
+        config = get_method(method, **params).config()
+        return JobSpec(method, params, config, "cup", ("cup3",), 0, env, preset, "", "hash", "/tmp/x", 1, True)
+
+    assert "class" not in spec("dmp").config  # files move, results do not
+    assert spec("dmp").key() == spec("dmp", preset="paper").key()  # the LSTMs' preset is not dmp's business
+    assert spec("lstm").key() != spec("lstm", preset="paper").key()
+    assert spec("lstm").params == {"train_frc": False, "progress": False}  # the tags' harness defaults
+    assert spec("lstm", progress=True).key() == spec("lstm").key()  # a progress bar changes no result
+    assert spec("dmp", env="frc").key() != spec("dmp", env="frc", preset="paper").key()  # the frc judge's preset
+    assert spec("dmp", n_basis=20).key() != spec("dmp").key()
+
+
+def test_no_command_defaults_to_a_committed_folder():
+    import subprocess
+
+    from pourbench.cli import build_parser
+    from pourbench.eval import DEFAULT_OUT
+
+    parser = build_parser()
+    assert parser.parse_args(["figures", "results/default"]).out is None  # -> results/default/figures
+    defaults = [DEFAULT_OUT, Path(parser.parse_args(["robustness"]).out), Path("results/default/figures/x.png")]
+    for path in defaults:
+        ignored = subprocess.run(["git", "check-ignore", "-q", str(path)], cwd=ROOT).returncode == 0
+        assert ignored, f"{path} is not git-ignored"
