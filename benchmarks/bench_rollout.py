@@ -13,7 +13,7 @@ import torch
 
 from pourbench.data import split
 from pourbench.lab import synthetic_dataset
-from pourbench.eval import DEFAULT_METHODS
+from pourbench.methods import default_methods
 from pourbench.methods import get_method, rollout
 from pourbench.sim import PhysicsEnv
 
@@ -37,4 +37,4 @@ def main(methods):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or list(DEFAULT_METHODS))
+    main(sys.argv[1:] or list(default_methods()))

@@ -172,3 +172,22 @@ def test_no_test_like_names_in_the_package():
             if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name.lower().startswith("test"):
                 offenders.append(f"{path.relative_to(ROOT)}: {node.name}")
     assert not offenders, offenders
+
+
+@pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
+def test_every_name_imported_from_pourbench_exists(folder):
+    """A name moved or removed in the package breaks no benchmark or example silently."""
+    missing = []
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        if "build" in path.parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "pourbench":
+                mod = importlib.import_module(node.module)
+                for alias in node.names:
+                    if alias.name != "*" and not hasattr(mod, alias.name):
+                        try:
+                            importlib.import_module(f"{node.module}.{alias.name}")
+                        except ImportError:
+                            missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.module}.{alias.name}")
+    assert not missing, "\n".join(missing)

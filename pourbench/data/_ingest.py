@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..sim import N_PER_LBF
+from ..units import N_PER_LBF
 from .._utils import atomic_dir
 from ._schema import DT, PourDataError, PourDataset, fill_identities
 
