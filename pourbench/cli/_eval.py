@@ -71,7 +71,7 @@ def _cmd_run(args):
     print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done{reused}, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
     if not args.figures:
-        print(f"figures: pourbench figures {out} --out DIR")
+        print(f"figures: pourbench figures {out}")
     if report.corrupt:
         print(f"{len(report.corrupt)} corrupt result file(s) were recomputed")
     if report.failed:
