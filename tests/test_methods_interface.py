@@ -17,9 +17,9 @@ PLUGIN = ROOT / "examples" / "pourbench-example-plugin"
 
 
 def test_registry_lists_builtins():
-    names = available_methods()
-    for n in ("lstm", "force-servo", "dmp", "gmr", "gmr-ds", "fpca", "promp", "knn", "mean"):
-        assert n in names
+    from pourbench.methods import BUILTINS
+
+    assert list(BUILTINS) == available_methods()[:len(BUILTINS)]  # built-ins first, in the registry's order
     assert isinstance(get_method("lstm", preset="smoke"), LSTMGenerator)
     with pytest.raises(KeyError, match="unknown method"):
         get_method("nope")

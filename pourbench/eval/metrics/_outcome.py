@@ -6,12 +6,13 @@ import numpy as np
 
 from ...data import PourDataset
 from ...sim import PhysicsEnv
+from ...units import TRACKER_HZ
 
 SUCCESS_TOLERANCE = 0.10  # relative pour error
 SPILL_TOLERANCE_ML = 1e-6
 
 
-SETTLE_STEPS = 60  # 1 s held at the final angle: what is still running over the lip lands
+SETTLE_STEPS = TRACKER_HZ  # 1 s held at the final angle: what is still running over the lip lands
 UPRIGHT_TOLERANCE_DEG = 3.0  # a stop within this of theta_1 ends the pour upright
 RANGE_MARGIN_DEG = (5.0, 10.0)  # a rollout stays within [-5, max training angle + 10]
 
