@@ -35,9 +35,23 @@ SMOOTH_S = 0.1  # causal low-pass of the sensed force before q is read from it
 TILT_DEG = 2.0  # the tilt has begun once theta is this far from its start
 
 
-def _features(rel, q, t_s, tilt_s, z_std):
-    """(n, 4 + 8) network inputs; the same function builds training rows and rollout inputs."""
-    return np.column_stack([rel / 90.0, q, t_s / 5.0, tilt_s / 5.0, z_std])
+FLOW_STEPS = 15  # the flow the force shows: dq/dt over the last 0.25 s
+
+
+def _features(rel, q, t_s, tilt_s, z_std, flow=None):
+    """(n, 4 [+ 1] + 8) network inputs; the same function builds training rows and rollout
+    inputs.  ``flow``: dq/dt (1/s) from the force, when the policy reads it."""
+    cols = [rel / 90.0, q, t_s / 5.0, tilt_s / 5.0]
+    if flow is not None:
+        cols.append(flow)
+    return np.column_stack([*cols, z_std])
+
+
+def _flow(q, k=FLOW_STEPS):
+    """dq/dt over the last ``k`` steps (0 before k steps have passed)."""
+    out = np.zeros_like(q)
+    out[k:] = (q[k:] - q[:-k]) / (k * DT)
+    return out
 
 
 def _progress(f_smooth, z):
@@ -51,13 +65,14 @@ class FeedForwardPolicy(TrajectoryGenerator):
     _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True}
 
     def __init__(self, hidden: int = 64, epochs: int = 12, freeze_force: bool = False, noise_deg: float = 0.0,
-                 copies: int = 2, correction_tau_s: float = 0.3):
+                 copies: int = 2, correction_tau_s: float = 0.3, read_flow: bool = False):
         self.hidden = hidden
         self.epochs = epochs
         self.freeze_force = freeze_force
         self.noise_deg = noise_deg  # DART-style: tilt offsets in the inputs, targets that steer back
         self.copies = copies
         self.correction_tau_s = correction_tau_s
+        self.read_flow = read_flow  # also the flow the force shows (a force history, not a motion one)
 
     def fit(self, train, seed: int = 0):
         torch.manual_seed(seed)
@@ -79,7 +94,8 @@ class FeedForwardPolicy(TrajectoryGenerator):
             tilt_s = np.clip(np.arange(L) - t0, 0, None) * DT
             q = _progress(fs, np.repeat(z, L, 0))
             zz = np.repeat((z - self.z_mean_) / self.z_std_, L - 1, 0)
-            X.append(_features(rel[:-1], q[:-1], t_s[:-1], tilt_s[:-1], zz))
+            flow = _flow(q)[:-1] if self.read_flow else None
+            X.append(_features(rel[:-1], q[:-1], t_s[:-1], tilt_s[:-1], zz, flow))
             Y.append(np.diff(th))
             S.append(labels[i, : L - 1])
             gain = 1 - np.exp(-DT / self.correction_tau_s)
@@ -91,7 +107,7 @@ class FeedForwardPolicy(TrajectoryGenerator):
                 delta[0] = rng.normal(0.0, self.noise_deg)
                 for t in range(1, L - 1):
                     delta[t] = keep * delta[t - 1] + e[t]
-                X.append(_features(rel[:-1] + delta, q[:-1], t_s[:-1], tilt_s[:-1], zz))
+                X.append(_features(rel[:-1] + delta, q[:-1], t_s[:-1], tilt_s[:-1], zz, flow))
                 Y.append(np.diff(th) - gain * delta)
                 S.append(labels[i, : L - 1] * (np.abs(delta) < 0.5))
         X = torch.tensor(np.concatenate(X), dtype=torch.float32)
@@ -119,6 +135,7 @@ class FeedForwardPolicy(TrajectoryGenerator):
         self._fs = self._f1.copy()
         self._t = 0
         self._t0 = np.full(contexts.n, -1)
+        self._q_hist = []
 
     def step(self, theta_t, f_t):
         f = self._f1 if self.freeze_force else np.asarray(f_t, float)
@@ -126,7 +143,13 @@ class FeedForwardPolicy(TrajectoryGenerator):
         rel = np.asarray(theta_t, float) - self._theta_1
         self._t0 = np.where((self._t0 < 0) & (np.abs(rel) > TILT_DEG), self._t, self._t0)
         tilt_s = np.where(self._t0 >= 0, (self._t - self._t0) * DT, 0.0)
-        x = _features(rel, _progress(self._fs, self._zraw), np.full(rel.size, self._t * DT), tilt_s, self._z)
+        q = _progress(self._fs, self._zraw)
+        self._q_hist.append(q)
+        flow = None
+        if self.read_flow:
+            flow = ((q - self._q_hist[-1 - FLOW_STEPS]) / (FLOW_STEPS * DT) if len(self._q_hist) > FLOW_STEPS
+                    else np.zeros_like(q))
+        x = _features(rel, q, np.full(rel.size, self._t * DT), tilt_s, self._z, flow)
         with torch.no_grad():
             out = self.net_(torch.tensor(x, dtype=torch.float32)).double().numpy()
         self._t += 1
@@ -139,6 +162,7 @@ def main(argv=None):
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--noise-deg", type=float, default=0.0, help="DART-style tilt offsets in training (deg)")
     ap.add_argument("--baselines", action="store_true", help="also score dmp, knn and force-servo")
+    ap.add_argument("--flow", action="store_true", help="the policy also reads dq/dt from the force")
     ap.add_argument("--out", default=None, help="write the table as JSON here")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -154,7 +178,8 @@ def main(argv=None):
         print(rows[-1], flush=True)
     for seed in (int(s) for s in args.seeds.split(",")):
         t0 = time.perf_counter()
-        m = FeedForwardPolicy(epochs=args.epochs, noise_deg=args.noise_deg).fit(inner_train.recorded(), seed=seed)
+        m = FeedForwardPolicy(epochs=args.epochs, noise_deg=args.noise_deg, read_flow=args.flow)
+        m.fit(inner_train.recorded(), seed=seed)
         fit_s = time.perf_counter() - t0
         rows.append({"method": "ff-policy", "seed": seed, **validation_scores(m, None, inner_test, seed),
                      "s": fit_s})
