@@ -38,6 +38,11 @@ TILT_DEG = 2.0  # the tilt has begun once theta is this far from its start
 FLOW_STEPS = 15  # the flow the force shows: dq/dt over the last 0.25 s
 
 
+def _clocked(t_s, tilt_s, clocks):
+    """The time inputs a policy reads: off-distribution once a rollout lags its demos."""
+    return (t_s if clocks in ("both", "trial") else 0 * t_s), (tilt_s if clocks == "both" else 0 * tilt_s)
+
+
 def _features(rel, q, t_s, tilt_s, z_std, flow=None):
     """(n, 4 [+ 1] + 8) network inputs; the same function builds training rows and rollout
     inputs.  ``flow``: dq/dt (1/s) from the force, when the policy reads it."""
@@ -65,7 +70,7 @@ class FeedForwardPolicy(TrajectoryGenerator):
     _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True}
 
     def __init__(self, hidden: int = 64, epochs: int = 12, freeze_force: bool = False, noise_deg: float = 0.0,
-                 copies: int = 2, correction_tau_s: float = 0.3, read_flow: bool = False):
+                 copies: int = 2, correction_tau_s: float = 0.3, read_flow: bool = False, clocks: str = "both"):
         self.hidden = hidden
         self.epochs = epochs
         self.freeze_force = freeze_force
@@ -73,6 +78,7 @@ class FeedForwardPolicy(TrajectoryGenerator):
         self.copies = copies
         self.correction_tau_s = correction_tau_s
         self.read_flow = read_flow  # also the flow the force shows (a force history, not a motion one)
+        self.clocks = clocks  # which time inputs: "both", "trial" (since the trial began), "none"
 
     def fit(self, train, seed: int = 0):
         torch.manual_seed(seed)
@@ -93,6 +99,7 @@ class FeedForwardPolicy(TrajectoryGenerator):
             t_s = np.arange(L) * DT
             tilt_s = np.clip(np.arange(L) - t0, 0, None) * DT
             q = _progress(fs, np.repeat(z, L, 0))
+            t_s, tilt_s = _clocked(t_s, tilt_s, self.clocks)
             zz = np.repeat((z - self.z_mean_) / self.z_std_, L - 1, 0)
             flow = _flow(q)[:-1] if self.read_flow else None
             X.append(_features(rel[:-1], q[:-1], t_s[:-1], tilt_s[:-1], zz, flow))
@@ -149,7 +156,8 @@ class FeedForwardPolicy(TrajectoryGenerator):
         if self.read_flow:
             flow = ((q - self._q_hist[-1 - FLOW_STEPS]) / (FLOW_STEPS * DT) if len(self._q_hist) > FLOW_STEPS
                     else np.zeros_like(q))
-        x = _features(rel, q, np.full(rel.size, self._t * DT), tilt_s, self._z, flow)
+        t_s, tilt_s = _clocked(np.full(rel.size, self._t * DT), tilt_s, self.clocks)
+        x = _features(rel, q, t_s, tilt_s, self._z, flow)
         with torch.no_grad():
             out = self.net_(torch.tensor(x, dtype=torch.float32)).double().numpy()
         self._t += 1
@@ -163,6 +171,7 @@ def main(argv=None):
     ap.add_argument("--noise-deg", type=float, default=0.0, help="DART-style tilt offsets in training (deg)")
     ap.add_argument("--baselines", action="store_true", help="also score dmp, knn and force-servo")
     ap.add_argument("--flow", action="store_true", help="the policy also reads dq/dt from the force")
+    ap.add_argument("--clocks", choices=("both", "trial", "none"), default="both", help="which time inputs")
     ap.add_argument("--out", default=None, help="write the table as JSON here")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -178,7 +187,7 @@ def main(argv=None):
         print(rows[-1], flush=True)
     for seed in (int(s) for s in args.seeds.split(",")):
         t0 = time.perf_counter()
-        m = FeedForwardPolicy(epochs=args.epochs, noise_deg=args.noise_deg, read_flow=args.flow)
+        m = FeedForwardPolicy(epochs=args.epochs, noise_deg=args.noise_deg, read_flow=args.flow, clocks=args.clocks)
         m.fit(inner_train.recorded(), seed=seed)
         fit_s = time.perf_counter() - t0
         rows.append({"method": "ff-policy", "seed": seed, **validation_scores(m, None, inner_test, seed),
