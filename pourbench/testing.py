@@ -32,7 +32,7 @@ import numpy as np
 
 from .data import PourDataset
 from .lab import simulate_lab
-from .methods import Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
+from .methods import TAG_DEFAULTS, Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
 from .sim import Environment, PhysicsEnv
 
 __all__ = [
@@ -151,7 +151,7 @@ def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None 
     assert isinstance(generator.name, str) and generator.name != "base", f"{name}: must set a class attribute `name`"
     cls = type(generator)
     tags = cls.get_tags()
-    for tag in ("force_feedback", "stochastic", "learned", "closed_loop", "checkpoint_selection", "requires_torch"):
+    for tag in (k for k, v in TAG_DEFAULTS.items() if isinstance(v, bool)):
         assert isinstance(tags[tag], bool), f"{name}: tag {tag} must be a bool, got {tags[tag]!r}"
     assert tags["cost"] in ("light", "heavy"), f"{name}: tag cost must be 'light' or 'heavy', got {tags['cost']!r}"
     params = set(generator.get_params())

@@ -125,23 +125,30 @@ def test_layers_point_one_way():
     assert not bad, bad
 
 
-@pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
-def test_tests_and_benchmarks_use_only_public_names(folder):
-    offenders = []
+def _import_nodes(folder: str):
+    """(path, node) for every import statement in the Python files of ``folder`` (builds left out)."""
     for path in sorted((ROOT / folder).rglob("*.py")):
         if "build" in path.parts:
             continue
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            targets = []
-            if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
-                targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-            for t in targets:
-                # __version__ and other dunders are public by convention
-                private = [p for p in t.split(".") if p.startswith("_") and not p.endswith("__")]
-                if t.startswith("pourbench") and private:
-                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {t}")
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                yield path, node
+
+
+@pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
+def test_tests_and_benchmarks_use_only_public_names(folder):
+    offenders = []
+    for path, node in _import_nodes(folder):
+        targets = []
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for t in targets:
+            # __version__ and other dunders are public by convention
+            private = [p for p in t.split(".") if p.startswith("_") and not p.endswith("__")]
+            if t.startswith("pourbench") and private:
+                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {t}")
     assert not offenders, "\n".join(offenders)
 
 
@@ -178,16 +185,13 @@ def test_no_test_like_names_in_the_package():
 def test_every_name_imported_from_pourbench_exists(folder):
     """A name moved or removed in the package breaks no benchmark or example silently."""
     missing = []
-    for path in sorted((ROOT / folder).rglob("*.py")):
-        if "build" in path.parts:
-            continue
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "pourbench":
-                mod = importlib.import_module(node.module)
-                for alias in node.names:
-                    if alias.name != "*" and not hasattr(mod, alias.name):
-                        try:
-                            importlib.import_module(f"{node.module}.{alias.name}")
-                        except ImportError:
-                            missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.module}.{alias.name}")
+    for path, node in _import_nodes(folder):
+        if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "pourbench":
+            mod = importlib.import_module(node.module)
+            for alias in node.names:
+                if alias.name != "*" and not hasattr(mod, alias.name):
+                    try:
+                        importlib.import_module(f"{node.module}.{alias.name}")
+                    except ImportError:
+                        missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.module}.{alias.name}")
     assert not missing, "\n".join(missing)

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._utils import atomic_path
 from ..units import DT
+from ._validation import validate_params
 
 if TYPE_CHECKING:  # the data model, for annotations only (methods see it, never import it)
     from ..data import PourDataset
@@ -158,8 +159,6 @@ class TrajectoryGenerator:
     def validate_params(self) -> None:
         """Raise :class:`~pourbench.methods.InvalidParameterError` for a parameter outside
         the class's ``_parameter_constraints``."""
-        from ._validation import validate_params
-
         validate_params(self.name, self._parameter_constraints, self.get_params())
 
     # -- parameters, sklearn style ---------------------------------------------------

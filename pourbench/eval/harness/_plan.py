@@ -10,6 +10,7 @@ applied unless the user set them; ``cost = "heavy"`` jobs start first.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -65,8 +66,13 @@ class JobSpec:
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
         return ident
 
-    def key(self) -> str:
+    @functools.cached_property
+    def _key(self) -> str:
         return hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:16]
+
+    def key(self) -> str:
+        """The digest of :meth:`identity` (computed once: the path, the lock and the record use it)."""
+        return self._key
 
     @property
     def path(self) -> Path:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..._plotting import subplots
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
@@ -21,25 +22,11 @@ SPLIT_TITLES = {
 }
 
 
-class _Figures:
-    """pyplot's ``subplots`` and ``close`` on figures of our own (see :mod:`pourbench._plotting`)."""
-
-    @staticmethod
-    def subplots(nrows=1, ncols=1, figsize=None, **kwargs):
-        from ..._plotting import subplots
-
-        return subplots(nrows, ncols, figsize=figsize, **kwargs)
-
-    @staticmethod
-    def close(fig):
-        fig.clear()
-
-
-def _plt():
+def _seaborn():
     import seaborn as sns
 
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
-    return _Figures, sns
+    return sns
 
 
 def method_colors(methods):
@@ -114,7 +101,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     if not records:
         raise ValueError("no finished job records to draw")
     records = label_by_config(records)  # one label per configuration: never averaged together
-    plt, sns = _plt()
+    sns = _seaborn()
     out_dir = Path(out_dir)
     chosen = _first_seed(records)
     methods = sorted({m for m, _ in chosen})
@@ -123,7 +110,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     written = []
     # the paper's figures: one per split per method, and a grid per method
     for m in methods:
-        fig_grid, axes = plt.subplots(2, 4, figsize=(13, 5.6))
+        fig_grid, axes = subplots(2, 4, figsize=(13, 5.6))
         for ax in axes.ravel()[len(splits):]:
             ax.axis("off")
         for ax, sp in zip(axes.ravel(), splits):
@@ -133,35 +120,32 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
                 continue
             _hist_axes(ax, rec, colors[m])
             ax.set_title(SPLIT_TITLES[sp], fontsize=8)
-            fig, a = plt.subplots(figsize=(3.4, 2.4))
+            fig, a = subplots(figsize=(3.4, 2.4))
             _hist_axes(a, rec, colors[m])
             a.set_title(f"{m}: generalising on an {SPLIT_TITLES[sp]}", fontsize=8)
             a.legend(fontsize=6, loc="center right")
             p = out_dir / "histograms" / f"{m}__{sp}.png"
             _save(fig, p)
-            plt.close(fig)
             written.append(p)
         axes.ravel()[0].legend(fontsize=6)
         fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated)")
         fig_grid.tight_layout()
         p = out_dir / f"grid__{m}.png"
         _save(fig_grid, p)
-        plt.close(fig_grid)
         written.append(p)
     # score heatmap
     rows = [{"method": r.method, "split": r.split, "w1_ratio": r.metrics["w1_ratio"]} for r in records]
     table = pd.DataFrame(rows).groupby(["method", "split"]).w1_ratio.mean().unstack()[splits]
-    fig, ax = plt.subplots(figsize=(1.2 * len(splits) + 2, 0.45 * len(methods) + 1.5))
+    fig, ax = subplots(figsize=(1.2 * len(splits) + 2, 0.45 * len(methods) + 1.5))
     sns.heatmap(table, annot=True, fmt=".2f", cmap="viridis_r", ax=ax, cbar_kws={"label": "W1 / median(h1)"})
     ax.set_xticks(np.arange(len(splits)) + 0.5, [SPLIT_TITLES[s].replace("unseen ", "") for s in splits],
                   rotation=30, ha="right")
     ax.set(xlabel="unseen", ylabel="", title="histogram distance (lower is better)")
     p = out_dir / "heatmap_w1_ratio.png"
     _save(fig, p)
-    plt.close(fig)
     written.append(p)
     # example trajectories
-    fig, axes = plt.subplots(len(methods), len(splits), figsize=(2.1 * len(splits), 1.6 * len(methods)),
+    fig, axes = subplots(len(methods), len(splits), figsize=(2.1 * len(splits), 1.6 * len(methods)),
                              squeeze=False, sharey=True)
     for i, m in enumerate(methods):
         for j, sp in enumerate(splits):
@@ -182,7 +166,6 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     fig.tight_layout()
     p = out_dir / "examples.png"
     _save(fig, p)
-    plt.close(fig)
     written.append(p)
     # pour-error box plots
     rows = []
@@ -190,7 +173,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
         for v in rec.per_trial["pour_error_pct"]:
             rows.append({"method": m, "split": sp, "pour error (%)": v})
     df = pd.DataFrame(rows)
-    fig, ax = plt.subplots(figsize=(1.3 * len(splits) + 2, 3.6))
+    fig, ax = subplots(figsize=(1.3 * len(splits) + 2, 3.6))
     sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, hue_order=methods, palette=colors, ax=ax,
                 fliersize=1, linewidth=0.7)
     ax.axhline(0, color="k", lw=0.6)
@@ -201,7 +184,6 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     ax.legend(fontsize=6, ncols=2)
     p = out_dir / "pour_error_boxplot.png"
     _save(fig, p)
-    plt.close(fig)
     written.append(p)
     # every cell's 95 % interval (the report's), one panel per split
     for metric in ("w1_ratio", "pour_error_pct"):
@@ -228,11 +210,11 @@ def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None
     cells = metric_intervals(label_by_config(records), metric)
     if not cells:
         return False
-    plt, _ = _plt()
+    _seaborn()
     splits = [s for s in SPLITS if any(sp == s for _, sp in cells)]
     methods = sorted({m for m, _ in cells})
     colors = colors or method_colors(methods)
-    fig, axes = plt.subplots(1, len(splits), figsize=(2.0 * len(splits) + 1.2, 0.3 * len(methods) + 1.3),
+    fig, axes = subplots(1, len(splits), figsize=(2.0 * len(splits) + 1.2, 0.3 * len(methods) + 1.3),
                              sharey=True, squeeze=False)
     for ax, sp in zip(axes[0], splits):
         for i, m in enumerate(methods):
@@ -252,7 +234,6 @@ def plot_forest(records: list[JobRecord], metric: str, path, colors: dict | None
     fig.suptitle(f"{label}: value (dot) and 95 % interval (bar) per split; lower is better", fontsize=9)
     fig.tight_layout()
     _save(fig, path)
-    plt.close(fig)
     return True
 
 

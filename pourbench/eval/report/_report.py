@@ -12,7 +12,7 @@ from scipy import stats
 
 from ..._utils import atomic_write_text
 from ...data import SPLITS
-from ..metrics import report_metrics
+from ..metrics import METRICS, report_metrics
 from ..records import JobRecord, config_id, load_records
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
@@ -20,6 +20,14 @@ from ._tables import orderings_markdown, significance_markdown, summary_markdown
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 # every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
 REPORT_METRICS = report_metrics()
+
+
+def _legend() -> str:
+    """What each metric is, from the metric registry: the report's tables, then the
+    metrics that are in summary.csv only."""
+    shown = "; ".join(f"{m}: {METRICS[m].description}" for m in REPORT_METRICS)
+    csv_only = ", ".join(f"{m.name} ({m.description})" for m in METRICS.values() if m.name not in REPORT_METRICS)
+    return f"{shown}.  In summary.csv only (no interval): {csv_only}."
 
 
 def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
@@ -104,15 +112,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "consistently; bounds averaged over seeds).  Both are widened on each side by the half-width of "
                   "the t-interval of the cell's job values (seeds x folds; 0 for one job), so a method whose seeds "
                   "disagree has a wide interval.",
-                  "w1_ratio: Wasserstein-1 between h1 and h2 over the median of h1 (0 = same distribution); "
-                  "jsd (Jensen-Shannon distance on the common bins, bits) and ks (Kolmogorov-Smirnov statistic), "
-                  "other distances between h1 and h2, are in summary.csv (no interval: not bootstrapped); "
-                  "paired_dtw: median DTW of each generated trajectory to its own demonstration (deg); "
-                  "pour_error_pct: median |poured - demonstrated| (%); spill_ml: mean spill (mL); "
-                  "success: fraction within 10 % and without spill; stopped: fraction whose own stop fired with theta "
-                  "within 3 deg of theta_1; stopped_tilted: fired anywhere else (a method's own time limit "
-                  "included); cut: reached T_max (the three sum to 1); out_of_range: fraction that left "
-                  "[-5 deg, the training demos' largest angle + 10 deg].", ""]
+                  _legend(), ""]
         # the intervals and paired tests every section below uses, computed once
         intervals, tests = {}, {}
         if records:
