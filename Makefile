@@ -58,9 +58,11 @@ lint: $(STAMP)
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
-# why the paper's LSTM fails in closed loop and what lstm-robust changes: results/lstm/
+# why the paper's LSTM fails in closed loop and what lstm-robust changes: results/lstm/;
+# whether phase-bc pours by the force (the force frozen at its first value): results/phase_bc/
 diagnosis: $(STAMP)
 	$(BIN)/python benchmarks/diagnose_lstm.py
+	$(BIN)/python benchmarks/diagnose_phase_bc.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

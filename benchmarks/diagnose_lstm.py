@@ -1,7 +1,8 @@
 """Why the paper's LSTM fails in closed loop, and what ``lstm-robust`` changes: ``results/lstm/``.
 
 For ``lstm`` and ``lstm-robust``, seeds 0-2, on one split (default ``cup``), each fitted
-as the harness fits it (the checkpoint chosen closed loop on held-out training elements):
+as the harness fits it (``lstm`` on every training trial; ``lstm-robust``'s checkpoint
+chosen closed loop on held-out training elements):
 
 * teacher-forced error (``vel`` fed the demonstration) against closed-loop error (the
   rollout in the physics) along the demonstration's normalised time, on the test trials;
@@ -64,9 +65,14 @@ def closed_loop(method, data, seed):
     p = np.full((len(data), data.t_max), np.nan)
     P = np.array(rec.p).T  # (n, steps)
     p[:, : P.shape[1]] = P
+    rel = r.theta - r.theta[:, :1]
+    last_s = rel[:, -60:]  # the last second of each (padded) rollout
+    still_tilted = ~r.stopped & (np.abs(np.diff(last_s, axis=1)).max(1) < 0.05) & (last_s[:, -1] > 10.0)
     return r, {"w1_ratio": float(w1), "stopped": float(np.mean(out["stopped"])),
                "pour_error_pct": float(np.median(np.abs(out["pour_error_pct"]))),
-               "max_theta_median": float(np.median(r.theta.max(1)))}, p
+               "max_theta_median": float(np.median(r.theta.max(1))),
+               # the copycat's two fixed points: never leaving upright, freezing tilted
+               "never_started": float(np.mean(rel.max(1) < 10.0)), "frozen_tilted": float(np.mean(still_tilted))}, p
 
 
 def one(name, seed, split_name):
@@ -83,7 +89,11 @@ def one(name, seed, split_name):
     train, test = split(ds, split_name, default_fold(split_name, ds))
     t0 = time.perf_counter()
     m = get_method(name, train_frc=False, progress=False)
-    sel = select_checkpoint(m, train, split_name, seed)
+    if type(m).get_tag("checkpoint_selection"):
+        sel = select_checkpoint(m, train, split_name, seed)
+    else:  # fitted as the harness fits it: on every training trial
+        m.fit(train.recorded(), seed=seed)
+        sel = {"chosen": None, "table": []}
     fit_s = time.perf_counter() - t0
     # teacher-forced: vel fed the test demonstrations
     sc = m.scaling_
@@ -148,15 +158,22 @@ def main():
     plot(rows, out / f"diagnosis_{args.split}.png", args.split)
     lines = [f"# LSTM diagnosis ({args.split} split, default fold)", "",
              "Made by `python benchmarks/diagnose_lstm.py`; each model fitted as the harness fits it "
-             "(checkpoint chosen closed loop on held-out training elements).", "",
-             "| method | seed | checkpoint | vel_mse (TF, train) | train W1 | train stopped | train pour err % | "
-             "test W1 | test stopped | test pour err % | test max theta (median, deg) | fit s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "(`lstm` on every training trial; `lstm-robust`'s checkpoint chosen closed loop on held-out "
+             "training elements).  TF: teacher-forced error on the training trials, (deg/step)^2, beside "
+             "the same error of copying the last velocity.  Never started: the tilt never passed 10 deg; "
+             "frozen tilted: cut at T_max, still (< 0.05 deg/step over the last second) at more than 10 deg.", "",
+             "| method | seed | checkpoint | vel_mse (TF, train) | copy-last (TF, train) | vel epochs | train W1 | "
+             "train stopped | train pour err % | test W1 | test stopped | test pour err % | test never started | "
+             "test frozen tilted | test max theta (median, deg) | fit s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         tr, te = r["train"], r["test"]
-        lines.append(f"| {r['method']} | {r['seed']} | {r['checkpoint']} | {r['training_errors']['vel_mse']:.4f} | "
+        err = r["training_errors"]
+        lines.append(f"| {r['method']} | {r['seed']} | {r['checkpoint']} | {err['vel_mse']:.4f} | "
+                     f"{err.get('copy_last_mse', float('nan')):.4f} | {err.get('vel_epochs', '')} | "
                      f"{tr['w1_ratio']:.3g} | {tr['stopped']:.2f} | {tr['pour_error_pct']:.1f} | "
                      f"{te['w1_ratio']:.3g} | {te['stopped']:.2f} | {te['pour_error_pct']:.1f} | "
+                     f"{te['never_started']:.2f} | {te['frozen_tilted']:.2f} | "
                      f"{te['max_theta_median']:.1f} | {r['fit_s']:.0f} |")
     lines += ["", "Along the demonstration's normalised time (10 bins), test trials:", "",
               "| method | seed | quantity | " + " | ".join(f"{(i + 0.5) / BINS:.2f}" for i in range(BINS)) + " |",

@@ -9,5 +9,5 @@ cores, registry) <- :mod:`pourbench.eval` (scores, harness, results, figures);
 
 from ._utils import retain_freed_memory
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 __all__ = ["__version__", "retain_freed_memory"]

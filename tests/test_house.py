@@ -199,3 +199,12 @@ def test_no_command_defaults_to_a_committed_folder():
     for path in defaults:
         ignored = subprocess.run(["git", "check-ignore", "-q", str(path)], cwd=ROOT).returncode == 0
         assert ignored, f"{path} is not git-ignored"
+
+
+def test_the_default_run_is_every_built_in_but_those_left_out_with_a_reason():
+    from pourbench.methods import BUILTINS, default_methods
+    from pourbench.methods import NOT_IN_DEFAULT_RUN
+
+    assert set(NOT_IN_DEFAULT_RUN) <= set(BUILTINS) and all(NOT_IN_DEFAULT_RUN.values())
+    assert default_methods() == tuple(n for n in BUILTINS if n not in NOT_IN_DEFAULT_RUN)
+    assert "phase-bc" in default_methods() and "lstm-robust" not in default_methods()

@@ -151,3 +151,23 @@ def test_noise_strategies_add_one_perturbed_copy(lab):
 def test_max_trials_subsamples_by_seed(lab):
     m = get_method("lstm", max_trials=10, train_frc=False, **FAST).fit(lab, seed=1)
     assert m.n_train_trials_ == 10
+
+
+def test_a_target_loss_ends_training_at_the_first_epoch_that_reaches_it():
+    tasks = _tasks(0, epochs=(30, 3))[:1]
+    free = train_networks(tasks, schedule="minibatch", buckets=3, progress=False)[0][1].loss
+    reached = next(e for e, loss in enumerate(free) if loss <= free[9])  # the first epoch at or below epoch 10's loss
+    target = NetworkTask(**{**tasks[0].__dict__, "target_loss": free[9]})
+    stopped = train_networks([target], schedule="minibatch", buckets=3, progress=False)[0][1].loss
+    assert len(stopped) == reached + 1 and stopped == free[: reached + 1]
+
+
+def test_the_default_preset_trains_vel_to_the_papers_band_and_records_the_copy_baseline(lab):
+    from pourbench.methods import VEL_TARGET_MSE
+
+    m = LSTMGenerator(train_frc=False, progress=False).fit(lab, seed=0)
+    err = m.training_errors_
+    assert err["vel_mse"] <= VEL_TARGET_MSE["default"] or err["vel_epochs"] == 300
+    # copy-the-last-velocity, computed here from the trials themselves
+    per = [np.mean(np.diff(lab.theta[i, :L], 2) ** 2) for i, L in enumerate(lab.lengths)]
+    assert err["copy_last_mse"] == pytest.approx(np.mean(per), rel=1e-4)

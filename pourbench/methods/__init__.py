@@ -4,7 +4,8 @@ Modules, in the order they depend on each other: ``_base`` (the interface) <-
 ``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca``, ``_promp`` (no
 pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
 <- ``_baselines``; ``_presets`` <- ``_networks`` (the paper's LSTMs and their training) <-
-``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_force_servo``;
+``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_progress`` (q and dq/dt
+from the force) <- ``_phase_bc``; ``_force_servo``;
 ``_validation`` (declared parameter constraints); ``_registry`` (names -> classes, imported
 lazily; the one list of built-ins).
 
@@ -16,8 +17,9 @@ import importlib
 
 from ._base import (TAG_DEFAULTS, Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator, check_is_fitted,
                     clone, is_fitted)
-from ._registry import (BUILTINS, MethodInfo, UnknownMethodError, available_methods, builtin_class_modules,
-                        default_methods, get_method, get_method_class, method_infos, registry_report)
+from ._registry import (BUILTINS, NOT_IN_DEFAULT_RUN, MethodInfo, UnknownMethodError, available_methods,
+                        builtin_class_modules, default_methods, get_method, get_method_class, method_infos,
+                        registry_report)
 from ._rollout import Rollout, RolloutError, rollout
 from ._validation import HasMethods, Interval, InvalidParameterError, Options, Table, check_data_bound, validate_params
 
@@ -34,7 +36,10 @@ _LAZY = {
     # the paper's networks and the learned environment
     "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
     "train_network": "._training", "train_networks": "._training", "NetworkTask": "._training",
-    "PRESETS": "._presets", "network_seeds": "._presets", "stop_labels": "._lstm",
+    "PRESETS": "._presets", "VEL_TARGET_MSE": "._presets", "network_seeds": "._presets", "stop_labels": "._lstm",
+    # what the force says about a pour's progress (phase-bc, gmr-ds)
+    "poured_fraction": "._progress", "lowpass": "._progress", "flow_rate": "._progress",
+    "smoothing_gain": "._progress",
     "RobustLSTMGenerator": "._lstm_robust",
     "ForceModel": "._learned_force", "LearnedForceEnv": "._learned_force",
 }
@@ -46,8 +51,8 @@ __all__ = [
     # declared parameter constraints
     "Interval", "Options", "HasMethods", "Table", "InvalidParameterError", "validate_params", "check_data_bound",
     # the registry
-    "BUILTINS", "MethodInfo", "UnknownMethodError", "available_methods", "default_methods", "get_method",
-    "get_method_class", "method_infos", "registry_report",
+    "BUILTINS", "NOT_IN_DEFAULT_RUN", "MethodInfo", "UnknownMethodError", "available_methods", "default_methods",
+    "get_method", "get_method_class", "method_infos", "registry_report",
     *_LAZY,
 ]
 

@@ -17,6 +17,7 @@ from ._base import OpenLoopGenerator, TrajectoryGenerator
 from ._contextual import (N_NORMALISED, ContextRegressor, ParametricOpenLoop, duration_steps, nearest_demos, resample,
                           time_normalise)
 from ._dmp import DMP, integrate
+from ._progress import poured_fraction
 from ._fpca import FPCA
 from ._gmr import GMR
 from ._promp import ProMP
@@ -338,17 +339,12 @@ class GMRDynamicGenerator(TrajectoryGenerator):
         self.duration_margin = duration_margin
         self.regressor = regressor
 
-    @staticmethod
-    def _progress(f, z) -> np.ndarray:
-        drop = np.maximum(z[..., 0] - z[..., 2], 1e-6)
-        return (z[..., 0] - f) / drop
-
     def fit(self, train, seed: int = 0):
         rows, q_peak, excursion = [], [], []
         for i, L in enumerate(train.lengths):
             th, f = train.theta[i, :L], train.force[i, :L]
             rel = th - th[0]
-            q = self._progress(f, train.context[i])
+            q = poured_fraction(f, train.context[i])
             omega = np.diff(th)
             # leave out the still phases before and after the motion: there omega = 0
             # at the very states where the motion must start, a fixed point of the flow
@@ -379,7 +375,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     def step(self, theta_t, f_t):
         theta_t = np.asarray(theta_t, float)
         rel = theta_t - self._start
-        q = self._progress(np.asarray(f_t, float), self._z)
+        q = poured_fraction(np.asarray(f_t, float), self._z)
         omega = self.gmr_.predict(np.column_stack([rel, q]), [0, 1])[:, 0]
         self._t += 1
         self._returning |= (q >= self.q_return_) | (self._t >= self._limit)

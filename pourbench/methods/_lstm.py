@@ -26,7 +26,8 @@ import torch
 from ._base import Contexts, TrajectoryGenerator, check_is_fitted
 from ._learned_force import ForceModel, LearnedForceEnv
 from ._networks import SequenceScaling, plot_training_curves
-from ._presets import NETWORKS, PRESETS, checkpoint_epochs, network_seeds, preset_epochs, preset_schedule
+from ._presets import (NETWORKS, PRESETS, VEL_TARGET_MSE, checkpoint_epochs, network_seeds, preset_epochs,
+                       preset_schedule)
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options, Table
 
@@ -55,8 +56,12 @@ class LSTMGenerator(TrajectoryGenerator):
     Parameters
     ----------
     preset : {"default", "paper", "smoke"}
-        Epochs for vel / stp / frc (``paper``: 4000 / 2000 / 2000; ``default``: 300 / 150
-        / 150), one full-batch Adam step per epoch.
+        How the networks train.  ``paper``: 4000 / 2000 / 2000 epochs of vel / stp / frc,
+        one full-batch Adam step per epoch.  ``default``: mini-batches of ~32 trials (Adam,
+        lr 5e-3, gradients clipped to norm 1); vel trains until its teacher-forced error
+        on the training trials is at most 0.005 (deg/step)^2 (the paper's band,
+        0.002-0.005), at most 300 epochs; stp and frc 40 epochs.  ``smoke``: short full
+        batch, for tests.
     epochs : dict, optional
         Override the preset's epochs, e.g. ``{"vel": 500}``.
     hidden : int
@@ -68,9 +73,7 @@ class LSTMGenerator(TrajectoryGenerator):
         Also train ``frc`` (needed for :meth:`force_env`).
     max_trials : int or None
         Train on at most this many trials, drawn from the fit's seed (``None``: all, as
-        the paper).  The training time grows with the trials; 400 trials of ~400 steps are
-        ample data for networks of ~1,300 weights, and it keeps three seeds of the two LSTM
-        methods inside a default run (docs/design.md, section 5.4).
+        the paper does).
     device : str
         Where to train (``"cpu"`` or ``"cuda"``); generation always runs on the CPU.
     progress : bool
@@ -88,7 +91,8 @@ class LSTMGenerator(TrajectoryGenerator):
     """
 
     name = "lstm"
-    _tags = {"force_feedback": True, "stochastic": True, "checkpoint_selection": True, "requires_torch": True,
+    # no closed-loop checkpoint selection: the paper has none (lstm-robust keeps it)
+    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True,
              "cost": "heavy", "run_options": ("preset", "device"),
              # a benchmark judges in its own environment (the physics, or one frc per split shared by
              # every method), so the method's own frc is not trained there; no bars inside workers
@@ -105,7 +109,7 @@ class LSTMGenerator(TrajectoryGenerator):
         return [{"preset": "smoke", "train_frc": False, "progress": False}]
 
     def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
-                 stop_window: int = 6, train_frc: bool = True, max_trials: int | None = 400, device: str = "cpu",
+                 stop_window: int = 6, train_frc: bool = True, max_trials: int | None = None, device: str = "cpu",
                  progress: bool = True):
         self.preset = preset
         self.epochs = epochs
@@ -150,12 +154,16 @@ class LSTMGenerator(TrajectoryGenerator):
         and seeds), as :meth:`fit` trains them (``benchmarks/bench_training.py`` times these)."""
         epochs = preset_epochs(self.preset, self.epochs)
         seeds = network_seeds(seed)
+        target = VEL_TARGET_MSE.get(self.preset)
         x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = self.training_targets(train, sc)
         xa_vel, ya_vel, xa_stp = self._augment(x_vel, y_vel, x_stp, seed)
         reps = xa_vel.shape[0] // x_vel.shape[0]
         ck = {k: checkpoint_epochs(epochs[k]) for k in ("vel", "stp")}
+        # the loss is in units of omega_std^2; 0.9: an epoch's mean loss is taken while the
+        # weights still move, a little above the error the network ends the epoch with
+        target_loss = None if target is None else 0.9 * target / sc.omega_std ** 2
         return [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
-                            epochs["vel"], seeds["vel"], checkpoints=ck["vel"]),
+                            epochs["vel"], seeds["vel"], checkpoints=ck["vel"], target_loss=target_loss),
                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
                             "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"])]
 
@@ -204,7 +212,11 @@ class LSTMGenerator(TrajectoryGenerator):
             per = ((pred - y_vel * sc.omega_std) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
             smask = np.arange(y_stp.shape[1])[None, :] < L_stp[:, None]
             hit = self.stp_(torch.tensor(x_stp, dtype=torch.float32)).argmax(-1).numpy() == y_stp
-        return {"vel_mse": float(per.mean()), "stp_accuracy": float(hit[smask].mean())}
+            # the trivial predictor a teacher-forced error must be read against: omega_t = omega_{t-1}
+            omega = y_vel * sc.omega_std
+            copy = ((omega[:, 1:] - omega[:, :-1]) ** 2 * vmask[:, 1:]).sum(1) / np.maximum(vmask[:, 1:].sum(1), 1)
+        return {"vel_mse": float(per.mean()), "copy_last_mse": float(copy.mean()),
+                "vel_epochs": len(self.logs_["vel"].loss), "stp_accuracy": float(hit[smask].mean())}
 
     def use_checkpoint(self, index: int):
         """Generate with checkpoint ``index`` of :attr:`checkpoints_` (``-1``: the last)."""

@@ -110,6 +110,7 @@ class RobustLSTMGenerator(LSTMGenerator):
     """
 
     name = "lstm-robust"
+    _tags = {"checkpoint_selection": True}
     _parameter_constraints = {
         **LSTMGenerator._parameter_constraints, "strategy": [Options(STRATEGIES)],
         "iterations": [Interval(int, 0, 100)], "dagger_epochs": [Interval(int, 1, 100_000)],

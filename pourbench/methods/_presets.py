@@ -8,13 +8,20 @@ import numpy as np
 PRESETS = {
     # the paper's epochs, one full-batch Adam step per epoch
     "paper": {"vel": 4000, "stp": 2000, "frc": 2000},
-    "default": {"vel": 300, "stp": 150, "frc": 150},
+    # mini-batches: the most epochs; vel stops once it reaches VEL_TARGET_MSE
+    "default": {"vel": 300, "stp": 40, "frc": 40},
     "smoke": {"vel": 150, "stp": 80, "frc": 80},  # full batch, for tests on small datasets
 }
-# one full-batch Adam step per epoch for every preset: one step per length bucket (a
-# minibatch of similar lengths) fit far worse per unit of compute (vel's teacher-forced
-# loss 0.15 after 40 epochs = 320 steps, against 0.027 after 300 full-batch steps)
-SCHEDULES = {"paper": "full", "default": "full", "smoke": "full"}
+# "full": one full-batch Adam step per epoch (the paper); "minibatch": one Adam step per
+# ~32 trials of similar length, lr 5e-3, gradients clipped to norm 1.  Measured on the cup
+# split (975 trials): minibatches reach vel's teacher-forced 0.005 (deg/step)^2 in 75
+# epochs and 36 s, full batch in ~1,000 epochs and 390 s (docs/results.md).
+SCHEDULES = {"paper": "full", "default": "minibatch", "smoke": "full"}
+LEARNING_RATES = {"full": 0.01, "buckets": 0.01, "minibatch": 5e-3}
+#: vel trains until its teacher-forced error on the training trials is at most this,
+#: (deg/step)^2 (the paper reports 0.002-0.005, writing the unit as "mm"); per preset
+VEL_TARGET_MSE = {"default": 0.005}
+MINIBATCH_TRIALS = 32
 NETWORKS = ("vel", "stp", "frc")
 N_CHECKPOINTS = 4  # per network, evenly spaced over its epochs; the closed-loop validation picks one
 

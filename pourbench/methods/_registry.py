@@ -25,6 +25,7 @@ ENTRY_POINT_GROUP = "pourbench.methods"
 BUILTINS = {
     "lstm": "pourbench.methods._lstm:LSTMGenerator",
     "lstm-robust": "pourbench.methods._lstm_robust:RobustLSTMGenerator",
+    "phase-bc": "pourbench.methods._phase_bc:PhaseBCPolicy",
     "force-servo": "pourbench.methods._force_servo:ForceServo",
     "dmp": "pourbench.methods._baselines:DMPGenerator",
     "gmr": "pourbench.methods._baselines:GMRGenerator",
@@ -118,9 +119,16 @@ def get_method(name: str, **params) -> TrajectoryGenerator:
     return get_method_class(name)(**params)
 
 
+#: built-ins a run takes only when named, and why
+NOT_IN_DEFAULT_RUN = {
+    "lstm-robust": "replaced by phase-bc, the learned force-feedback policy that pours (issue 22); "
+                   "its training alone cost 54 % of the 0.4.0 default run",
+}
+
+
 def default_methods() -> tuple[str, ...]:
-    """The methods a run takes when none are named: every built-in."""
-    return tuple(BUILTINS)
+    """The methods a run takes when none are named: every built-in but :data:`NOT_IN_DEFAULT_RUN`."""
+    return tuple(name for name in BUILTINS if name not in NOT_IN_DEFAULT_RUN)
 
 
 def builtin_class_modules() -> dict[str, str]:

@@ -17,7 +17,10 @@ batch, computed bucket by bucket (trials sorted by length and cut into groups, e
 padded only to its own longest trial; the loss is weighted so that loss and gradient
 equal the padded full batch's); ``"buckets"`` takes one step per bucket (a minibatch of
 trials of similar length), the buckets in an order fixed by the epoch number, so that a
-network's schedule never depends on which others are trained beside it.
+network's schedule never depends on which others are trained beside it; ``"minibatch"``
+is ``"buckets"`` with buckets of about :data:`~._presets.MINIBATCH_TRIALS` trials and
+gradients clipped to norm 1 (trained one network at a time).  A task with a
+``target_loss`` stops after the first epoch whose mean loss is at most it.
 
 The three networks of several seeds (``vel``, ``stp``, ``frc`` x seeds) see the same
 training trials, so they can share one pass over time: their weights are stacked along a
@@ -53,6 +56,7 @@ import numpy as np
 import torch
 
 from ._networks import SeqNet, TrainingLog
+from ._presets import LEARNING_RATES, MINIBATCH_TRIALS
 
 
 @dataclass
@@ -72,6 +76,7 @@ class NetworkTask:
     epochs: int
     seed: int
     checkpoints: tuple = ()  # epochs after which a copy of the network is kept
+    target_loss: float | None = None  # stop once an epoch's mean loss is at most this
     init: SeqNet | None = None  # start from these weights instead of SeqNet's under ``seed``
 
 
@@ -216,18 +221,21 @@ def _steps(schedule: str, epoch: int, n_groups: int) -> list[list[int]]:
     """The buckets of each Adam step of ``epoch``."""
     if schedule == "full":
         return [list(range(n_groups))]
-    if schedule == "buckets":
+    if schedule in ("buckets", "minibatch"):
         return [[int(g)] for g in bucket_order(epoch, n_groups)]
-    raise ValueError(f"unknown schedule {schedule!r} (full or buckets)")
+    raise ValueError(f"unknown schedule {schedule!r} (full, buckets or minibatch)")
 
 
-def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float = 0.01, schedule: str = "full",
+def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float | None = None, schedule: str = "full",
                    buckets: int | None = None, device: str = "cpu", batched: bool | None = None,
                    progress: bool = True, desc: str = "lstm"):
     """Train every task's network (see the module docstring).
 
-    All tasks must be over the same trials (the same ``n`` and ``T``).  ``buckets``:
-    default :func:`default_buckets`.  ``batched``: default True on CUDA, False on the CPU.
+    All tasks must be over the same trials (the same ``n`` and ``T``).  ``lr``: default
+    the schedule's (:data:`~._presets.LEARNING_RATES`).  ``buckets``: default
+    :func:`default_buckets` (``"minibatch"``: one per ~32 trials).  ``batched``: default
+    True on CUDA, False on the CPU; ``"minibatch"`` and target losses always train one
+    network at a time.
 
     Returns, per task, ``(net, log, snapshots)``: the trained :class:`SeqNet` (on the
     CPU), its :class:`TrainingLog` (loss per epoch; ``seconds`` is the training's wall
@@ -237,10 +245,14 @@ def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float = 0.01,
     if not tasks:
         return []
     n, T = _check_tasks(tasks)
+    if lr is None:
+        lr = LEARNING_RATES[schedule] if schedule in LEARNING_RATES else 0.01
     if batched is None:
         batched = str(device).startswith("cuda")
+    if schedule == "minibatch" or any(t.target_loss is not None for t in tasks):
+        batched = False
     if buckets is None:
-        buckets = default_buckets(n)
+        buckets = max(1, n // MINIBATCH_TRIALS) if schedule == "minibatch" else default_buckets(n)
     # by the trials' longest length over the tasks (vel's T_i - 1 and stp's T_i order them alike)
     Lk = np.stack([np.asarray(t.lengths) for t in tasks])
     groups = length_buckets(Lk.max(0), buckets)
@@ -284,12 +296,16 @@ def _train_one_by_one(tasks, groups, hidden, lr, schedule, device, progress, des
                     xb, yb, mb, scale = data[g]
                     part = bucket_loss(net(xb), yb, mb, task.kind, scale)
                     part.backward()
-                    total += float(part.detach()) / (len(data) if schedule == "buckets" else 1)
+                    total += float(part.detach()) / (len(data) if schedule != "full" else 1)
+                if schedule == "minibatch":
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
                 opt.step()
             losses.append(total)
             if epoch + 1 in task.checkpoints:
                 snaps[epoch + 1] = _copy_net(net, task, hidden)
             bar.set_postfix(loss=f"{total:.4g}", refresh=False)
+            if task.target_loss is not None and total <= task.target_loss:
+                break
         results.append((net.cpu(), TrainingLog(losses, time.perf_counter() - t0), snaps))
     return results
 
@@ -354,7 +370,7 @@ def _train_batched(tasks, groups, hidden, lr, schedule, device, progress, desc):
             for k, t in enumerate(tasks)]
 
 
-def train_network(net: SeqNet, x, y, lengths, kind: str, epochs: int, seed: int, lr: float = 0.01,
+def train_network(net: SeqNet, x, y, lengths, kind: str, epochs: int, seed: int, lr: float | None = None,
                   desc: str = "", progress: bool = True, buckets: int | None = None,
                   schedule: str = "full") -> TrainingLog:
     """Train ``net`` in place on ``(x, y)`` (one task of :func:`train_networks`); returns its log.

@@ -1,0 +1,399 @@
+"""A learned force-feedback policy that pours: behaviour cloning with a learned phase switch.
+
+Why not a sequence model.  The paper's LSTM copies the motion it sees (docs/results.md,
+"why the LSTM fails in closed loop"): every state without motion is a fixed point of its
+closed loop, and a pour has two such states, the start and the turnaround, where the
+demonstrations pause.  This policy cannot copy:
+
+* **no motion history**: a feed-forward network maps the *current* state to the rotation
+  velocity (the copycat remedy of limiting what the input carries, Wen et al. 2020);
+* **an explicit progress input**: the poured fraction the smoothed force shows,
+  ``q = (f_init - f) / (f_init - f_final)``, the outflow it shows (``dq/dt``), the tilt
+  relative to the start and the time since the tilt began (seconds; never normalised by
+  a trial's length, which a test trial does not give), and ``z``;
+* **learned phases** (``phases="learned"``): the demonstrations are cut at their peak tilt
+  into a forward part (approach, seek, regulation) and a return.  A classifier learns,
+  from the same inputs, *when the demonstrators turned back*; in a rollout the first
+  confident "return" latches the return phase, whose velocity network was trained on the
+  returns only.  A regression over both parts must average "tilt on" and "turn back" at
+  the turnaround, and that average, near zero, is the fixed point where a per-step
+  regression freezes;
+* **action chunking** (``chunk > 1``): the network predicts the next ``chunk`` velocities
+  and a rollout averages every prediction made for the current step (temporal
+  ensembling, ACT, Zhao et al. 2023), so one step's state cannot stall the motion.
+
+The still parts are not regressed (their velocity is zero at the very states where the
+motion must start): a rollout rests for a duration drawn from the training
+demonstrations' rests, and once set down holds for a drawn hold.  The limits the
+demonstrations show are kept: the tilt stays within their largest excursion, the return
+never passes upright, it latches at the latest after the longest forward part seen
+(times ``1.5``), and it approaches upright at least exponentially (``return_tau``).
+
+Everything it learns comes from the recorded demonstrations (theta and the sensed force);
+the lab's physics never produces a target.  ``force_input="frozen"`` replaces the sensed
+force by its first value: the ablation that shows the policy pours *by* the force.
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import torch
+from torch import nn
+
+from scipy.signal import lfilter
+
+from ._base import Contexts, TrajectoryGenerator
+from ._lstm import stop_labels
+from ._progress import flow_rate, lowpass, poured_fraction, smoothing_gain
+from ._validation import Interval, Options
+
+ONSET_DEG = 0.1  # the motion has begun (the tracker's noise at rest is ~0.02 deg)
+LEAD_STEPS = 3
+TILT_NOISE_S = 0.5
+REST_DEG = 0.5  # set down: within this of the start
+SECOND_POUR_DEG = 3.0  # a demonstration that tilts on by this much after its peak poured twice
+FORWARD, RETURN = 0, 1
+N_CONTEXT = 8
+Z_COLUMNS = slice(4, 4 + N_CONTEXT)  # z's columns in both networks' inputs (after tilt, q, flow, clock)
+_REST, _FORWARD, _RETURN, _HOLD = 0, 1, 2, 3
+
+
+def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Module:
+    return nn.Sequential(nn.Linear(n_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
+                         nn.Linear(hidden, n_out))
+
+
+class PhaseBCPolicy(TrajectoryGenerator):
+    """Feed-forward behaviour cloning on force progress, with a learned return switch.
+
+    Parameters
+    ----------
+    hidden : int
+        Units of each of the two hidden layers (velocity and switch networks).
+    epochs : int
+        Passes over the training rows (Adam, mini-batches of ``batch_size``).
+    batch_size : int
+    lr : float
+    chunk : int
+        Velocities predicted per step (1: none; > 1: action chunking with temporal
+        ensembling, weights ``exp(-ensemble_decay * age)`` favouring older predictions as
+        ACT does).
+    ensemble_decay : float
+    phases : {"learned", "none"}
+        ``"none"``: one velocity network over the whole motion, no switch (the return is
+        whatever it predicts; it stops once back within ``REST_DEG`` of the start).
+    smooth_s : float
+        Time constant of the causal low-pass on the force before ``q`` is read.
+    flow_s : float
+        The outflow input is ``dq/dt`` over this long.
+    return_tau : float
+        The return approaches upright at least as fast as this time constant (s).
+    clock_input : bool
+        Read the time since the tilt began (measured with ``context_noise=0.5``, seed 0:
+        without it the median error on the held-out cup of the inner validation rose
+        from 10.5 % to 50 %).
+    context_noise : float
+        Standard deviation of the noise added to the standardised ``z`` in training: test
+        trials have a cup, container or material the training never saw, and a network
+        that may not extrapolate sharply along ``z`` generalises to them.
+    tilt_noise, copies, correction_s : float, int, float
+        States off the demonstrations: ``copies`` extra copies of the rows with the tilt
+        input offset (AR(1), std ``tilt_noise`` deg) and targets that steer the offset back
+        within ``correction_s`` (DART-style noise injection, with the demonstration as
+        the expert).  Without them a rollout that lags its demonstrations at the start
+        finds states no row covers.
+    row_step : int
+        Train on every ``row_step``-th step of each demonstration (each copy from its own
+        random first step): rows 1/60 s apart are near copies, and half the rows halve
+        the fit's cost.
+    force_input : {"sensed", "frozen"}
+        ``"frozen"``: the ablation, the force held at its first value.
+    progress : bool
+        Show a progress bar over the epochs.
+
+    Attributes
+    ----------
+    rest_steps_, hold_steps_ : ndarray
+        The training demonstrations' still parts before and after the motion (steps).
+    max_forward_s_, max_excursion_ : float
+    training_errors_ : dict
+        Per-step velocity MSE ((deg/step)^2) of the fitted network on its training rows,
+        beside the copy-the-last-velocity baseline, and the switch's accuracy.
+    n_skipped_ : int
+        Demonstrations left out (no motion, or a second pour after the peak).
+    """
+
+    name = "phase-bc"
+    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True,
+             "harness_defaults": {"progress": False}, "result_neutral_params": ("progress",)}
+    _parameter_constraints = {
+        "hidden": [Interval(int, 1, 1024)], "epochs": [Interval(int, 1, 10_000)],
+        "batch_size": [Interval(int, 1, None)], "lr": [Interval(float, 0, 1, "right")],
+        "chunk": [Interval(int, 1, 120)], "ensemble_decay": [Interval(float, 0, None)],
+        "phases": [Options({"learned", "none"})], "smooth_s": [Interval(float, 0, 10)],
+        "flow_s": [Interval(float, 0, 10, "right")], "return_tau": [Interval(float, 0, 10, "right")],
+        "context_noise": [Interval(float, 0, None)], "tilt_noise": [Interval(float, 0, 90)], "clock_input": [bool],
+        "copies": [Interval(int, 0, 20)], "row_step": [Interval(int, 1, 60)],
+        "correction_s": [Interval(float, 0, 10, "right")],
+        "force_input": [Options({"sensed", "frozen"})], "progress": [bool]}
+
+    @classmethod
+    def get_test_params(cls):
+        return [{"epochs": 1, "hidden": 16}, {"epochs": 1, "hidden": 8, "chunk": 4, "phases": "none"}]
+
+    def __init__(self, hidden: int = 64, epochs: int = 12, batch_size: int = 1024, lr: float = 3e-3,
+                 chunk: int = 10, ensemble_decay: float = 0.01, phases: str = "learned", smooth_s: float = 0.1,
+                 flow_s: float = 0.25, return_tau: float = 0.5, context_noise: float = 2.0,
+                 clock_input: bool = True, tilt_noise: float = 3.0, copies: int = 2, correction_s: float = 0.3,
+                 row_step: int = 2,
+                 force_input: str = "sensed", progress: bool = True):
+        self.hidden = hidden
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.lr = lr
+        self.chunk = chunk
+        self.ensemble_decay = ensemble_decay
+        self.phases = phases
+        self.smooth_s = smooth_s
+        self.flow_s = flow_s
+        self.return_tau = return_tau
+        self.context_noise = context_noise
+        self.clock_input = clock_input
+        self.tilt_noise = tilt_noise
+        self.copies = copies
+        self.correction_s = correction_s
+        self.row_step = row_step
+        self.force_input = force_input
+        self.progress = progress
+
+    # -- the inputs, the same function for training rows and rollouts ----------------------
+    def _state(self, rel, q, flow, clock_s, z_std):
+        """``(n, 4 + 8)`` inputs of the switch: tilt, progress, outflow, clock, context."""
+        clock_s = clock_s if self.clock_input else np.zeros_like(rel)
+        return np.column_stack([rel / 90.0, q, flow, clock_s / 5.0, z_std]).astype(np.float32)
+
+    def _velocity_input(self, state, returning, return_s):
+        if self.phases == "none":
+            return state
+        return np.column_stack([state, returning, return_s / 2.0]).astype(np.float32)
+
+    def _segments(self, train):
+        """Per demonstration: motion start, peak (the return begins), set-down, or None."""
+        settle = np.argmax(stop_labels(train.theta, train.lengths, 1), axis=1)
+        out = []
+        for i, L in enumerate(train.lengths):
+            rel = train.theta[i, :L] - train.theta[i, 0]
+            moving = np.flatnonzero(np.abs(rel) > ONSET_DEG)
+            if moving.size == 0 or rel.max() < 5.0:
+                out.append(None)
+                continue
+            # the force moves as the cup starts to turn, before the tilt clears the tracker's
+            # noise: the rows start LEAD_STEPS earlier, where a rollout at rest starts too
+            t0, peak = max(int(moving[0]) - LEAD_STEPS, 0), int(np.argmax(rel))
+            after = rel[peak:]
+            if np.max(after - np.minimum.accumulate(after)) > SECOND_POUR_DEG or settle[i] <= peak:
+                out.append(None)
+                continue
+            out.append((t0, peak, int(settle[i])))
+        return out
+
+    def _tilt_offsets(self, n: int, dt: float, rng) -> np.ndarray:
+        """An AR(1) offset of the tilt input (std ``tilt_noise`` deg, ``TILT_NOISE_S`` correlation)."""
+        keep = np.exp(-dt / TILT_NOISE_S)
+        e = rng.normal(0.0, self.tilt_noise * np.sqrt(1 - keep ** 2), n)
+        e[0] = rng.normal(0.0, self.tilt_noise)
+        return lfilter([1.0], [1.0, -keep], e)
+
+    def _rows(self, train, rng):
+        """The training rows: (demonstrated limits, velocity inputs, velocity targets
+        ``(rows, chunk)``, switch inputs, switch labels, copy-the-last-velocity MSE)."""
+        dt = float(train.dt)
+        gain = smoothing_gain(dt, self.smooth_s)
+        flow_steps = max(1, int(round(self.flow_s / dt)))
+        X, V, W, S, copy_err = [], [], [], [], []
+        rests, holds, forward_s, peaks = [], [], [], []
+        for i, seg in enumerate(self._segments(train)):
+            if seg is None:
+                continue
+            t0, peak, settle = seg
+            L = int(train.lengths[i])
+            th = train.theta[i, :L]
+            z = train.context[i]
+            q = poured_fraction(lowpass(train.force[i, :L], gain), z)
+            flow = flow_rate(q, flow_steps, dt)
+            t = np.arange(t0, settle)
+            clock = (t - t0) * dt
+            returning = (t >= peak).astype(np.float32)
+            return_s = np.where(t >= peak, (t - peak) * dt, 0.0)
+            z_rows = np.repeat(self._z_std(z[None]), t.size, 0)
+            omega = np.diff(th, append=th[-1])
+            ahead = omega[np.minimum(t[:, None] + np.arange(self.chunk)[None, :], L - 1)]
+            offsets = [np.zeros(t.size)] + [self._tilt_offsets(t.size, dt, rng) for _ in range(self.copies)]
+            for k, offset in enumerate(offsets):
+                # every row_step-th step: rows 1/60 s apart are near copies of each other
+                r = slice(int(rng.integers(self.row_step)) if k else 0, None, self.row_step)
+                state = self._state(th[t[r]] - th[0] + offset[r], q[t[r]], flow[t[r]], clock[r], z_rows[r])
+                X.append(self._velocity_input(state, returning[r], return_s[r]))
+                S.append(state)
+                W.append(returning[r])
+                # an offset tilt steers back toward the demonstration (DART without an expert)
+                V.append(ahead[r] - (1.0 - np.exp(-dt / self.correction_s)) * offset[r, None])
+            copy_err.append((omega[t] - omega[np.maximum(t - 1, 0)]) ** 2)
+            rests.append(t0)
+            holds.append(L - settle)
+            forward_s.append((peak - t0) * dt)
+            peaks.append(th[peak] - th[0])
+        if not X:
+            raise ValueError("phase-bc: no training demonstration with a pour (a tilt of 5 deg or more)")
+        limits = {"rest_steps_": np.asarray(rests), "hold_steps_": np.asarray(holds),
+                  "max_forward_s_": float(np.max(forward_s)), "max_excursion_": float(np.max(peaks)),
+                  "n_skipped_": len(train) - len(rests)}
+        return (limits, np.concatenate(X), np.concatenate(V).astype(np.float32), np.concatenate(S),
+                np.concatenate(W).astype(np.float32), float(np.mean(np.concatenate(copy_err))))
+
+    def _z_std(self, z):
+        return (np.asarray(z, float) - self.z_mean_) / self.z_scale_
+
+    def fit(self, train, seed: int = 0):
+        self.dt_ = float(train.dt)
+        self.z_mean_ = train.context.mean(0)
+        self.z_scale_ = train.context.std(0) + 1e-9
+        limits, X, V, S, W, copy_mse = self._rows(train, np.random.default_rng([seed, 1]))
+        for name, value in limits.items():
+            setattr(self, name, value)
+        self.omega_scale_ = float(V[:, 0].std()) or 1.0
+        torch.manual_seed(seed)
+        gen = torch.Generator().manual_seed(seed)
+        rng = np.random.default_rng(seed)
+        self.velocity_net_ = _mlp(X.shape[1], self.hidden, self.chunk)
+        self.switch_net_ = _mlp(S.shape[1], self.hidden, 1) if self.phases == "learned" else None
+        nets = [self.velocity_net_] + ([self.switch_net_] if self.switch_net_ is not None else [])
+        opt = torch.optim.Adam([p for n in nets for p in n.parameters()], lr=self.lr)
+        Xt, Vt = torch.from_numpy(X), torch.from_numpy(V / self.omega_scale_)
+        St, Wt = torch.from_numpy(S), torch.from_numpy(W)
+        n_batches = max(1, len(X) // self.batch_size)
+        epochs = range(self.epochs)
+        if self.progress:
+            from tqdm.auto import tqdm
+            epochs = tqdm(epochs, desc=self.name, leave=False)
+        for _ in epochs:
+            for idx in np.array_split(rng.permutation(len(X)), n_batches):
+                idx = torch.from_numpy(idx)
+                x, s = Xt[idx].clone(), St[idx].clone()
+                if self.context_noise > 0:
+                    # a test trial's cup, container or material is one the training never saw
+                    z_noise = self.context_noise * torch.randn(len(idx), N_CONTEXT, generator=gen)
+                    x[:, Z_COLUMNS] += z_noise
+                    s[:, Z_COLUMNS] += z_noise
+                loss = nn.functional.mse_loss(self.velocity_net_(x), Vt[idx])
+                if self.switch_net_ is not None:
+                    loss = loss + nn.functional.binary_cross_entropy_with_logits(self.switch_net_(s)[:, 0], Wt[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        with torch.no_grad():
+            pred = self.velocity_net_(Xt)[:, 0].numpy() * self.omega_scale_
+            errors = {"vel_mse": float(np.mean((pred - V[:, 0]) ** 2)), "copy_last_mse": copy_mse}
+            if self.switch_net_ is not None:
+                errors["switch_accuracy"] = float(np.mean((self.switch_net_(St)[:, 0].numpy() > 0) == (W > 0.5)))
+        self.training_errors_ = errors
+        self.seed_ = seed
+        return self
+
+    # -- generation -----------------------------------------------------------------------
+    def reset(self, contexts: Contexts) -> None:
+        n = contexts.n
+        self._z = np.array(contexts.z, float, copy=True)
+        self._z_in = self._z_std(self._z)
+        self._theta_1 = np.array(contexts.theta_1, float, copy=True)
+        self._f_1 = np.array(contexts.f_1, float, copy=True)
+        self._dt = contexts.dt
+        self._gain = smoothing_gain(contexts.dt, self.smooth_s)
+        self._flow_steps = max(1, int(round(self.flow_s / contexts.dt)))
+        self._f_smooth = self._f_1.copy()
+        self._q_past = [poured_fraction(self._f_1, self._z)] * self._flow_steps
+        self._rest, self._hold = self._still_parts(contexts)
+        # the return must fit before t_max: 6 time constants bring any tilt within REST_DEG
+        latest = (contexts.t_max - 1) * contexts.dt - 6 * self.return_tau - self._hold * contexts.dt
+        self._latest_forward = np.minimum(1.5 * self.max_forward_s_, np.maximum(latest - self._rest * contexts.dt, 0.5))
+        self._phase = np.full(n, _REST)
+        self._t = np.zeros(n, int)  # steps in the current phase
+        self._clock = np.zeros(n)  # s since the motion began
+        self._plan_sum = np.zeros((n, self.chunk))
+        self._plan_weight = np.zeros((n, self.chunk))
+        self._peak = np.zeros(n)
+
+    def _still_parts(self, contexts: Contexts) -> tuple[np.ndarray, np.ndarray]:
+        """Each rollout's rest and hold (steps), drawn from the training demonstrations'
+        by a generator seeded with the fit's seed and the rollout's own context, so that a
+        rollout does not depend on the batch it is in or its place there."""
+        rest, hold = np.empty(contexts.n, int), np.empty(contexts.n, int)
+        for i in range(contexts.n):
+            row = np.concatenate([contexts.z[i], [contexts.theta_1[i], contexts.f_1[i]]]).astype(np.float64)
+            rng = np.random.default_rng([self.seed_, zlib.crc32(row.tobytes())])
+            rest[i] = self.rest_steps_[rng.integers(self.rest_steps_.size)]
+            hold[i] = self.hold_steps_[rng.integers(self.hold_steps_.size)]
+        return rest, hold
+
+    def step(self, theta_t, f_t):
+        dt = self._dt
+        f = self._f_1 if self.force_input == "frozen" else np.asarray(f_t, float)
+        self._f_smooth = self._f_smooth + self._gain * (f - self._f_smooth)
+        q = poured_fraction(self._f_smooth, self._z)
+        flow = (q - self._q_past.pop(0)) / (self._flow_steps * dt)
+        self._q_past.append(q)
+        rel = np.asarray(theta_t, float) - self._theta_1
+        phase = self._phase
+
+        start = (phase == _REST) & (self._t >= self._rest)
+        phase[start], self._t[start] = _FORWARD, 0
+        state = self._state(rel, q, flow, self._clock, self._z_in)
+        if self.switch_net_ is not None:
+            with torch.no_grad():
+                turn = self.switch_net_(torch.from_numpy(state))[:, 0].numpy() > 0.0
+        else:
+            turn = np.zeros(rel.size, bool)
+        turn = (phase == _FORWARD) & (turn | (self._clock >= self._latest_forward))
+        phase[turn], self._t[turn] = _RETURN, 0
+        # a new phase: the chunks predicted before it do not apply (and none are kept at rest)
+        fresh = start | turn | (phase == _REST) | (phase == _HOLD)
+        self._plan_sum[fresh] = 0.0
+        self._plan_weight[fresh] = 0.0
+
+        returning = (phase == _RETURN).astype(np.float32)
+        x = self._velocity_input(state, returning, self._t * dt * returning)
+        with torch.no_grad():
+            chunk = self.velocity_net_(torch.from_numpy(x)).double().numpy() * self.omega_scale_
+        # temporal ensembling: older predictions weigh exp(decay * age) more than the newest
+        self._plan_sum *= np.exp(self.ensemble_decay)
+        self._plan_weight *= np.exp(self.ensemble_decay)
+        self._plan_sum += chunk
+        self._plan_weight += 1.0
+        omega = self._plan_sum[:, 0] / self._plan_weight[:, 0]
+        self._plan_sum = np.roll(self._plan_sum, -1, axis=1)
+        self._plan_weight = np.roll(self._plan_weight, -1, axis=1)
+        self._plan_sum[:, -1] = 0.0
+        self._plan_weight[:, -1] = 0.0
+
+        forward = np.clip(omega, -rel, self.max_excursion_ - rel)
+        back = np.clip(np.minimum(omega, -rel * dt / self.return_tau), -rel, 0.0)
+        if self.phases == "none":  # no switch: the network's own output, kept in the workspace
+            back = forward
+        omega = np.select([phase == _FORWARD, phase == _RETURN], [forward, back], 0.0)
+        moved_back = (phase == _RETURN) | ((self.phases == "none") & (phase == _FORWARD) & (self._clock > 1.0))
+        down = moved_back & (np.abs(rel + omega) < REST_DEG)
+        if self.phases == "none":
+            down &= self._peak_seen(rel)
+        phase[down], self._t[down] = _HOLD, 0
+        omega = np.where(phase == _HOLD, 0.0, omega)
+        stop = (phase == _HOLD) & (self._t >= self._hold)
+        self._clock += np.where(phase == _REST, 0.0, dt)
+        self._t += 1
+        return omega, stop
+
+    def _peak_seen(self, rel):
+        """Without phases, "set down" needs a tilt of 5 deg or more first."""
+        self._peak = np.maximum(self._peak, rel)
+        return self._peak >= 5.0
