@@ -14,13 +14,16 @@ demonstrations pause.  This policy cannot copy:
 * **learned phases** (``phases="learned"``): the demonstrations are cut at their peak tilt
   into a forward part (approach, seek, regulation) and a return.  A classifier learns,
   from the same inputs, *when the demonstrators turned back*; in a rollout the first
-  confident "return" latches the return phase, whose velocity network was trained on the
-  returns only.  A regression over both parts must average "tilt on" and "turn back" at
-  the turnaround, and that average, near zero, is the fixed point where a per-step
-  regression freezes;
+  confident "return" latches the return phase, which the velocity network reads as an
+  input (with the time since the return began).  A regression over both parts without it
+  must average "tilt on" and "turn back" at the turnaround, and that average, near zero,
+  is the fixed point where a per-step regression freezes;
 * **action chunking** (``chunk > 1``): the network predicts the next ``chunk`` velocities
   and a rollout averages every prediction made for the current step (temporal
-  ensembling, ACT, Zhao et al. 2023), so one step's state cannot stall the motion.
+  ensembling, ACT, Zhao et al. 2023), so one step's state cannot stall the motion;
+* **states off the demonstrations**: copies of the rows with the tilt input offset and
+  targets that steer back (DART-style), and noise on the standardised ``z`` (a test
+  trial's cup, container or material is one the training never saw).
 
 The still parts are not regressed (their velocity is zero at the very states where the
 motion must start): a rollout rests for a duration drawn from the training
@@ -40,9 +43,8 @@ import zlib
 
 import numpy as np
 import torch
-from torch import nn
-
 from scipy.signal import lfilter
+from torch import nn
 
 from ._base import Contexts, TrajectoryGenerator
 from ._lstm import stop_labels
@@ -50,11 +52,10 @@ from ._progress import flow_rate, lowpass, poured_fraction, smoothing_gain
 from ._validation import Interval, Options
 
 ONSET_DEG = 0.1  # the motion has begun (the tracker's noise at rest is ~0.02 deg)
-LEAD_STEPS = 3
-TILT_NOISE_S = 0.5
+LEAD_STEPS = 3  # training rows start this many steps before the tilt clears ONSET_DEG
+TILT_NOISE_S = 0.5  # correlation time of the tilt offsets
 REST_DEG = 0.5  # set down: within this of the start
 SECOND_POUR_DEG = 3.0  # a demonstration that tilts on by this much after its peak poured twice
-FORWARD, RETURN = 0, 1
 N_CONTEXT = 8
 Z_COLUMNS = slice(4, 4 + N_CONTEXT)  # z's columns in both networks' inputs (after tilt, q, flow, clock)
 _REST, _FORWARD, _RETURN, _HOLD = 0, 1, 2, 3

@@ -12,9 +12,10 @@ configuration is then fitted on the whole training set by the harness.
   search space, its class's ``search_space()``, lists them in order); a parameter the user fixed is
   not searched (candidates that differ only in it collapse into one).  ``knn`` has
   nothing to tune; ``force-servo``'s constants are physical guesses, fixed on purpose.
-* **The LSTMs** (``lstm``, ``lstm-robust``): their epochs are chosen by the same inner
-  fold and objective, as early stopping (:func:`select_checkpoint`): trained on the inner
-  training trials, each kept checkpoint rolled out on the held-out training elements.
+* **Checkpoints** (methods tagged ``checkpoint_selection``, e.g. ``lstm-robust``): chosen
+  by the same inner fold and objective, as early stopping (:func:`select_checkpoint`):
+  trained on the inner training trials, each kept checkpoint rolled out on the held-out
+  training elements.
 * **Objective.**  The two scores are on different scales, so candidates are ranked on
   each and the mean of the two ranks decides (ties: the lower W1-ratio, then the earlier
   candidate).  Rank averaging is scale-free and needs no weight between a shape score and
