@@ -15,7 +15,7 @@ PRESETS = {
 # "full": one full-batch Adam step per epoch (the paper); "minibatch": one Adam step per
 # ~32 trials of similar length, lr 5e-3, gradients clipped to norm 1.  Measured on the cup
 # split (975 trials): minibatches reach vel's teacher-forced 0.005 (deg/step)^2 in 75
-# epochs and 36 s, full batch in ~1,000 epochs and 390 s (docs/results.md).
+# epochs and 36 s, full batch in ~1,000 epochs and 390 s (docs/design.md 5.4).
 SCHEDULES = {"paper": "full", "default": "minibatch", "smoke": "full"}
 LEARNING_RATES = {"full": 0.01, "buckets": 0.01, "minibatch": 5e-3}
 #: vel trains until its teacher-forced error on the training trials is at most this,
