@@ -4,8 +4,9 @@ Modules, in the order they depend on each other: ``_base`` (the interface) <-
 ``_rollout`` (closed-loop execution); the cores ``_dmp``, ``_gmr``, ``_fpca``, ``_promp`` (no
 pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-loop base)
 <- ``_baselines``; ``_presets`` <- ``_networks`` (the paper's LSTMs and their training) <-
-``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_progress`` (q and dq/dt
-from the force) <- ``_phase_bc``; ``_force_servo``;
+``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_final_rest`` (where a
+demonstration is over: ``_lstm``, ``_phase_bc``); ``_progress`` (q and dq/dt from the
+force) <- ``_phase_bc``; ``_force_servo``;
 ``_validation`` (declared parameter constraints); ``_registry`` (names -> classes, imported
 lazily; the one list of built-ins).
 
@@ -36,7 +37,7 @@ _LAZY = {
     # the paper's networks and the learned environment
     "SeqNet": "._networks", "SequenceScaling": "._networks", "TrainingLog": "._networks",
     "train_network": "._training", "train_networks": "._training", "NetworkTask": "._training",
-    "PRESETS": "._presets", "VEL_TARGET_MSE": "._presets", "network_seeds": "._presets", "stop_labels": "._lstm",
+    "PRESETS": "._presets", "VEL_TARGET_MSE": "._presets", "network_seeds": "._presets", "stop_labels": "._final_rest",
     # what the force says about a pour's progress (phase-bc, gmr-ds)
     "poured_fraction": "._progress", "lowpass": "._progress", "flow_rate": "._progress",
     "smoothing_gain": "._progress",

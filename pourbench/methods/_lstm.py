@@ -26,29 +26,11 @@ import torch
 from ._base import Contexts, TrajectoryGenerator, check_is_fitted
 from ._learned_force import ForceModel, LearnedForceEnv
 from ._networks import SequenceScaling, plot_training_curves
+from ._final_rest import stop_labels
 from ._presets import (NETWORKS, PRESETS, VEL_TARGET_MSE, checkpoint_epochs, network_seeds, preset_epochs,
                        preset_schedule)
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options, Table
-
-REST_DEG = 0.5
-
-
-def stop_labels(theta: np.ndarray, lengths: np.ndarray, min_window: int) -> np.ndarray:
-    """Stop labels ``(n, T)``: 1 over each trial's final rest (see the module docstring).
-
-    theta : ndarray, shape (n, T); lengths : ndarray, shape (n,)
-    """
-    n, T = theta.shape
-    t = np.arange(T)[None, :]
-    valid = t < lengths[:, None]
-    final = theta[np.arange(n), lengths - 1][:, None]
-    moving = valid & (np.abs(theta - final) > REST_DEG)
-    # the first step after the last one that moved
-    last_move = np.where(moving.any(1), T - 1 - np.argmax(moving[:, ::-1], axis=1), -1)
-    start = np.minimum(last_move + 1, lengths - min_window)
-    return ((t >= start[:, None]) & valid).astype(np.int64)
-
 
 class LSTMGenerator(TrajectoryGenerator):
     """The paper's system (``vel`` + ``stp``, and ``frc`` for the learned environment).

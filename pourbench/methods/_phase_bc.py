@@ -47,14 +47,13 @@ from scipy.signal import lfilter
 from torch import nn
 
 from ._base import Contexts, TrajectoryGenerator
-from ._lstm import stop_labels
+from ._final_rest import REST_DEG, stop_labels
 from ._progress import flow_rate, lowpass, poured_fraction, smoothing_gain
 from ._validation import Interval, Options
 
 ONSET_DEG = 0.1  # the motion has begun (the tracker's noise at rest is ~0.02 deg)
 LEAD_STEPS = 3  # training rows start this many steps before the tilt clears ONSET_DEG
 TILT_NOISE_S = 0.5  # correlation time of the tilt offsets
-REST_DEG = 0.5  # set down: within this of the start
 SECOND_POUR_DEG = 3.0  # a demonstration that tilts on by this much after its peak poured twice
 N_CONTEXT = 8
 Z_COLUMNS = slice(4, 4 + N_CONTEXT)  # z's columns in both networks' inputs (after tilt, q, flow, clock)
@@ -384,17 +383,13 @@ class PhaseBCPolicy(TrajectoryGenerator):
             back = forward
         omega = np.select([phase == _FORWARD, phase == _RETURN], [forward, back], 0.0)
         moved_back = (phase == _RETURN) | ((self.phases == "none") & (phase == _FORWARD) & (self._clock > 1.0))
+        self._peak = np.maximum(self._peak, rel)
         down = moved_back & (np.abs(rel + omega) < REST_DEG)
-        if self.phases == "none":
-            down &= self._peak_seen(rel)
+        if self.phases == "none":  # without phases "set down" needs a tilt of 5 deg or more first
+            down &= self._peak >= 5.0
         phase[down], self._t[down] = _HOLD, 0
         omega = np.where(phase == _HOLD, 0.0, omega)
         stop = (phase == _HOLD) & (self._t >= self._hold)
         self._clock += np.where(phase == _REST, 0.0, dt)
         self._t += 1
         return omega, stop
-
-    def _peak_seen(self, rel):
-        """Without phases, "set down" needs a tilt of 5 deg or more first."""
-        self._peak = np.maximum(self._peak, rel)
-        return self._peak >= 5.0

@@ -37,9 +37,8 @@ def flow_rate(q: np.ndarray, steps: int, dt: float) -> np.ndarray:
     """``dq/dt`` over the last ``steps`` steps along the last axis (from the first sample
     while fewer have passed): the outflow the force shows, in 1/s."""
     q = np.asarray(q, float)
-    past = np.concatenate([np.repeat(q[..., :1], steps, axis=-1), q[..., :-steps]], axis=-1) \
-        if q.shape[-1] > steps else np.repeat(q[..., :1], q.shape[-1], axis=-1)
-    return (q - past) / (steps * dt)
+    past = np.maximum(np.arange(q.shape[-1]) - steps, 0)
+    return (q - q[..., past]) / (steps * dt)
 
 
 __all__ = ["poured_fraction", "smoothing_gain", "lowpass", "flow_rate"]
