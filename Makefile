@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results full robustness test lint bench figures diagnosis docs clean
+.PHONY: setup run results full robustness paper test lint bench figures diagnosis docs clean
 
 # TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
 # that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
@@ -39,6 +39,11 @@ full: $(STAMP)
 # not copied): rank agreement in results/robustness, rank plots in paper_figs
 robustness: $(STAMP)
 	$(BIN)/pourbench robustness --lab-seeds 0,1 --reuse 0=results/default --out results/robustness --figures paper_figs
+
+# the paper's own experiment (protocols/paper.toml: the learned frc as the environment, lstm
+# against dmp, gmr, fpca, the verdict rule): results/paper and the paper's figures, paper_figs/paper
+paper: $(STAMP)
+	$(BIN)/pourbench run --config protocols/paper.toml --out results/paper --figures paper_figs/paper --profile
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile

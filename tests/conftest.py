@@ -1,3 +1,9 @@
+import os
+
+# pytest-xdist runs one process per core: each job of the harness tests uses one thread
+# (the harness reads OMP_NUM_THREADS), as the committed runs' jobs do
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import pytest
 
 from pourbench.lab import simulate_lab, synthetic_dataset

@@ -1,15 +1,17 @@
 """The command line as a user meets it: one-line errors (exit 2) before any work, method
 parameters and variants, a run file saved with the results, compare, per-job locks."""
 
+import dataclasses
 import json
 import shutil
 import threading
+from pathlib import Path
 
 import pytest
 
 from pourbench import __version__
 from pourbench.cli import main
-from pourbench.data import save
+from pourbench.data import load, save
 from pourbench.eval import build_config, read_job
 from tests.fakes import run_config
 
@@ -108,9 +110,13 @@ def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys
     assert set(recs) == {"fpca-3", "fpca-8"}
     assert recs["fpca-3"].params == {"n_components": 3} and recs["fpca-8"].config["method"] == "fpca"
     assert recs["fpca-3"].metrics["w1_ratio"] != recs["fpca-8"].metrics["w1_ratio"]
-    # the saved run file says how the directory was made, and reads back to the same request
+    # the saved run file says how the directory was made (the data, the environment that
+    # judged), and reads back to the same request on the same data
     again = build_config(run_file=out / "run.toml")
-    assert again == build_config(run_file=run_file)
+    assert again.data == str(Path(data).resolve()) and again.env == "physics"
+    assert again.data_hash == load(data).content_hash()
+    asked = build_config(run_file=run_file, data=str(Path(data).resolve()))
+    assert dataclasses.replace(again, env="auto", data_hash=None) == asked
     # compare: identical copies reproduce; a value moved beyond its tolerance does not
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)

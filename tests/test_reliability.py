@@ -72,9 +72,10 @@ def test_bad_dataset_rejected_before_any_job(bench_dataset, tmp_path, mutate, fi
     assert not (tmp_path / "r" / "jobs").exists()
 
 
-def test_dataset_without_ground_truth_is_rejected(bench_dataset, tmp_path):
+def test_physics_on_a_dataset_without_ground_truth_is_rejected_before_work(bench_dataset, tmp_path):
     ds = bench_dataset
     np.save(tmp_path / "plain.npy", ds.as_array())  # no metadata: the physics cannot run
     with pytest.raises(ValueError, match="ground truth"):
         run_config(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
-                      progress=False, tune=False)
+                   progress=False, tune=False, env="physics")
+    assert not (tmp_path / "r").exists()

@@ -13,14 +13,23 @@ import sys
 from pathlib import Path
 
 
-def _load_dataset(path, seed=0, lab="v2"):
-    from ..data import PourDataError, load
+def _limits(args):
+    """The data limits with the ``--limit NAME=LO,HI`` items applied."""
+    from ..data import parse_limit_items
+
+    return parse_limit_items(args.limit or [])
+
+
+def _load_dataset(path, seed=0, lab="v2", limits=None):
+    """``path`` loaded and checked against ``limits`` (default: the defaults), or the
+    synthetic lab's dataset when ``path`` is ``None``."""
+    from ..data import DEFAULT_LIMITS, PourDataError, load
     from ..lab import synthetic_dataset
 
     if path is None:
         return synthetic_dataset(seed=seed, lab=lab)
     try:
-        return load(path)
+        return load(path, limits=DEFAULT_LIMITS if limits is None else limits)
     except PourDataError:
         raise
     except Exception as exc:  # a file that is not what its suffix says
@@ -45,8 +54,9 @@ def _cmd_data_describe(args):
     from .._utils import atomic_write_text
     from ..eval.card import card_stats, format_card, plot_card
 
-    ds = _load_dataset(args.path, args.seed, args.lab)
-    stats, seconds, peak = card_stats(ds)
+    limits = _limits(args)
+    ds = _load_dataset(args.path, args.seed, args.lab, limits)
+    stats, seconds, peak = card_stats(ds, limits)
     print(format_card(ds, stats))
     if args.plot:
         plot_card(ds, seconds, peak, Path(args.plot))
@@ -60,7 +70,7 @@ def _cmd_data_describe(args):
 def _cmd_data_ingest(args):
     from ..data import ingest_dir, save
 
-    ds = ingest_dir(args.raw_dir)
+    ds = ingest_dir(args.raw_dir, limits=_limits(args))
     out = save(ds, args.out)
     print(f"ingested {len(ds)} trials from {args.raw_dir} into {out}")
     return 0
@@ -78,6 +88,14 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"pourbench: error: {message} (see {self.prog} --help)\n")
+
+
+def _add_limit_option(parser) -> None:
+    from ..data import DataLimits
+
+    parser.add_argument("--limit", action="append", metavar="NAME=LO,HI",
+                        help="widen (or narrow) a physical range the data is checked against, for an unusual "
+                             "rig, e.g. theta_deg=-90,270; repeatable; names: " + ", ".join(DataLimits.names()))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -106,10 +124,12 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--lab", choices=LAB_VERSIONS, default=LAB_VERSION, help="version of the synthetic lab")
     d.add_argument("--plot", metavar="PNG", help="also draw the card (distributions, realism) into PNG")
     d.add_argument("--json", help="also write the statistics as JSON")
+    _add_limit_option(d)
     d.set_defaults(func=_cmd_data_describe)
     i = data.add_parser("ingest", help="turn raw lab streams into a dataset")
     i.add_argument("raw_dir", help="a raw directory: trials.csv, ft/<id>.csv, tracker/<id>.csv")
     i.add_argument("--out", required=True, help="output .npz")
+    _add_limit_option(i)
     i.set_defaults(func=_cmd_data_ingest)
 
     m = sub.add_parser("methods", help="list available methods")

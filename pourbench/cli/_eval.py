@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .._utils import atomic_path, atomic_write_text
-from ..data import SPLITS, PourDataError, load
+from ..data import SPLITS
 from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, build_config, run_benchmark
 from ..eval.records import job_files, label_by_config, load_records
 from ..eval.report import compare_results, make_figures, time_breakdown
@@ -22,35 +22,21 @@ def _csv(value):
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
-def _check_data(path) -> None:
-    """The ``--data`` file must load as a dataset (found before any work starts)."""
-    try:
-        load(path)
-    except PourDataError as exc:
-        raise UsageError(str(exc)) from None
-    except Exception as exc:  # a file that is not what its suffix says
-        raise UsageError(f"{path}: not a readable dataset ({type(exc).__name__}: {exc})") from None
-
-
 def _cmd_run(args):
     cfg = build_config(methods=_csv(args.methods) if args.methods else None, sets=args.set, run_file=args.config,
                        splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
                        preset=args.preset, env=args.env, tune=False if args.no_tune else None,
-                       device=args.device)
+                       device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit)
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
-    if args.data is not None:
-        _check_data(args.data)
     out = args.out or str(DEFAULT_OUT.parent / args.name)
-    Path(out).mkdir(parents=True, exist_ok=True)
-    cfg.write(out)
     if args.profile:
         import cProfile
         import pstats
 
         prof = cProfile.Profile()
         prof.enable()
-    report = run_benchmark(cfg, data=args.data, out_dir=out, jobs=args.jobs, backend=args.backend,
+    report = run_benchmark(cfg, out_dir=out, jobs=args.jobs, backend=args.backend,
                            scheduler=args.scheduler, force=args.force, progress=not args.quiet,
                            figures_dir=args.figures, reuse=tuple(args.reuse))
     if args.profile:
@@ -182,13 +168,21 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--device", default=None, help="where the LSTMs train: cpu (default, the reference) or cuda")
     r.add_argument("--preset", default=None, help="LSTM training preset: default, paper, smoke (default: default)")
     r.add_argument("--env", choices=ENVS, default=None,
-                   help="force in the rollouts: physics (ground truth, default) or frc (the learned network)")
+                   help="force in the rollouts: physics (the lab's ground truth), frc (the learned force network, "
+                        "one per split and fold, shared by every method), or auto (default: physics where the data "
+                        "has the ground truth, frc for recordings)")
     r.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                    help="a method parameter, e.g. dmp.n_basis=30 or lstm.epochs={vel=500} (TOML values; repeatable)")
     r.add_argument("--config", metavar="RUN.toml",
                    help="a run file: methods and named variants with parameters, splits, folds, seeds, preset, "
                         "env, tune (options given here override it); saved as OUT/run.toml")
-    r.add_argument("--data", help="dataset PATH (default: the synthetic lab, seed 0)")
+    r.add_argument("--data", help="dataset PATH: .npz, .npy (the paper's layout), a CSV directory or raw streams "
+                                  "(default: the synthetic lab, --lab-seed)")
+    r.add_argument("--lab-seed", type=int, default=None,
+                   help="the synthetic lab's draw when no --data is given (default 0, the committed results)")
+    r.add_argument("--limit", action="append", default=[], metavar="NAME=LO,HI",
+                   help="widen a plausibility limit of the data for an unusual rig, e.g. theta_deg=-90,270 "
+                        "(pourbench.data.DataLimits; repeatable)")
     r.add_argument("--out", help="output directory (default: results/local/<name>, git-ignored)")
     r.add_argument("--name", default="default", help="run name when --out is not given")
     r.add_argument("--jobs", type=int, default=2, help="parallel jobs (processes or Dask workers; default 2)")

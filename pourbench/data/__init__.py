@@ -1,13 +1,15 @@
 """Datasets: the data model, raw ingest, file formats and splits (any lab's, or the
 synthetic one's: :mod:`pourbench.lab`).
 
-Modules depend one way: ``_schema`` (the data model) <- ``_ingest`` (raw sensor
-streams) <- ``_io`` (file formats), ``_splits``.
+Modules depend one way: ``_schema`` (the data model) <- ``_limits`` (physical ranges)
+<- ``_csv`` (reading a CSV, naming the bad cell) <- ``_ingest`` (raw sensor streams) <-
+``_io`` (file formats), ``_splits``.
 """
 
 from ._ingest import (LEVEL_SAMPLES, RawTrial, ingest, ingest_dir, read_raw_dir, roll_for_tilt, tilt_from_orientation,
                       write_raw_dir)
 from ._io import load, save, write_csv_dir
+from ._limits import DEFAULT_LIMITS, DataLimits, check_limits, parse_limit_items
 from ._schema import (CONTEXT_FIELDS, DT, FEATURES, IDENTITY_FIELDS, RECORDED_META, PourDataError, PourDataset,
                       fill_identities)
 from ._splits import DEFAULT_FOLDS, SPLITS, default_fold, folds, split
@@ -18,6 +20,8 @@ __all__ = [
     "fill_identities",
     # files
     "load", "save", "write_csv_dir",
+    # checks on input data
+    "DataLimits", "DEFAULT_LIMITS", "check_limits", "parse_limit_items",
     # raw sensor streams
     "RawTrial", "LEVEL_SAMPLES", "ingest",
     "ingest_dir", "read_raw_dir", "write_raw_dir", "tilt_from_orientation", "roll_for_tilt",

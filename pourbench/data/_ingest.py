@@ -23,6 +23,17 @@ CSV export layout of a raw directory (also what a real lab provides)::
                                 kept as metadata]
     RAW_DIR/ft/<trial_id>.csv   t, segment, fx, fy, fz, tx, ty, tz
     RAW_DIR/tracker/<trial_id>.csv   t, x, y, z, yaw, pitch, roll
+
+(a stream file may be gzipped, ``<trial_id>.csv.gz``).
+
+What reading a raw directory checks (each problem is a :class:`PourDataError` naming
+the file, the trial, the row as a spreadsheet shows it and the column): every file
+parses as CSV with the header's number of fields in every row, has its columns and at
+least one data row, and holds finite numbers where numbers belong; trial ids are unique;
+each ``ft`` file holds the four segments, once each and in the order ``empty, initial,
+pour, final``; timestamps increase strictly through the whole ``ft`` file and through the
+tracker file; the ``pour`` segment is on its 1 kHz grid from ``t = 0`` (ingest reads its
+k-th sample as ``t = k / 1000`` s); values lie within :class:`DataLimits`.
 """
 
 from __future__ import annotations
@@ -35,6 +46,8 @@ import pandas as pd
 
 from ..units import N_PER_LBF
 from .._utils import atomic_dir
+from ._csv import CsvTable, read_csv_checked
+from ._limits import DEFAULT_LIMITS, DataLimits, check_limits
 from ._schema import DT, PourDataError, PourDataset, fill_identities
 
 FT_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
@@ -43,6 +56,10 @@ SEGMENTS = ("empty", "initial", "pour", "final")
 STATIC_COLUMNS = ("d_cup", "h_cup", "d_ctn", "h_ctn", "rho")
 FT_RATE = 1000.0
 LEVEL_SAMPLES = 500
+# the limit (DataLimits) each raw column is checked against
+_RAW_LIMITS = {"ft": {**dict.fromkeys(FT_COLUMNS[:3], "ft_force_n"), **dict.fromkeys(FT_COLUMNS[3:], "ft_torque_nm")},
+               "tracker": dict.fromkeys(("yaw", "pitch", "roll"), "tracker_angle_deg"),
+               "trials": {c: DataLimits.FIELD_LIMITS[c] for c in STATIC_COLUMNS}}
 
 
 @dataclass
@@ -87,6 +104,10 @@ def ingest_trial(raw: RawTrial, file=None) -> tuple[np.ndarray, np.ndarray, np.n
             raise PourDataError(f"non-finite force/torque sample in segment {seg!r}", field="fx..tz", **where)
     if raw.tracker.shape[0] < 2 or not np.isfinite(raw.tracker).all() or not np.isfinite(raw.tracker_t).all():
         raise PourDataError("tracker stream is empty or has non-finite samples", field="tracker", **where)
+    i = _first_non_increase(raw.tracker_t)
+    if i is not None:  # the clock maths below (median period, windows) needs a rising clock
+        raise PourDataError("tracker " + _increase_problem(raw.tracker_t, i, "sample", lambda k: k), field="t",
+                            **where)
     levels = {}
     for seg in ("empty", "initial", "final"):
         block = raw.ft[seg][-LEVEL_SAMPLES:] if seg == "initial" else raw.ft[seg][:LEVEL_SAMPLES]
@@ -107,7 +128,12 @@ def ingest_trial(raw: RawTrial, file=None) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 def ingest(raws: list[RawTrial], meta: pd.DataFrame | None = None, source="<memory>") -> PourDataset:
-    """Ingest raw trials into a :class:`PourDataset`; metadata from each ``raw.info``."""
+    """Ingest raw trials into a :class:`PourDataset`; metadata from each ``raw.info``.
+
+    In-memory trials are checked for structure only (segments present, samples finite,
+    the tracker's clock rising); the range checks are the readers' (:func:`ingest_dir`,
+    :func:`~pourbench.data.load`), or call :func:`check_limits` on the result.
+    """
     thetas, forces, ctx, rows = [], [], [], []
     for raw in raws:
         th, f, lev = ingest_trial(raw, file=source)
@@ -164,43 +190,149 @@ def write_raw_dir(raws: list[RawTrial], out_dir) -> Path:
     return out_dir
 
 
-def _read_csv(path: Path, columns, trial):
-    if not path.exists():
-        raise PourDataError("file not found", file=path, trial=trial)
-    df = pd.read_csv(path)
-    for c in columns:
-        if c not in df.columns:
-            raise PourDataError("missing column", file=path, trial=trial, field=c)
-    return df
+def _first_non_increase(t) -> int | None:
+    """The first ``i`` with ``t[i + 1] <= t[i]``, or ``None`` when ``t`` increases strictly."""
+    bad = np.flatnonzero(np.diff(np.asarray(t, float)) <= 0)
+    return int(bad[0]) if bad.size else None
 
 
-def read_raw_dir(raw_dir) -> list[RawTrial]:
-    """Read a raw directory in the documented CSV layout."""
+def _increase_problem(t, i: int, noun: str, number) -> str:
+    """The problem at ``t[i], t[i + 1]`` (see :func:`_first_non_increase`); ``number(i)``
+    is what ``noun`` (row, sample) ``i`` is called."""
+    a, b = number(i), number(i + 1)
+    if t[i + 1] == t[i]:
+        return f"duplicate timestamp t={t[i]:.6g} at {noun}s {a} and {b}"
+    return f"timestamps must increase: t={t[i]:.6g} at {noun} {a} is followed by t={t[i + 1]:.6g} at {noun} {b}"
+
+
+def _check_increasing(table: CsvTable, column: str = "t") -> np.ndarray:
+    t = table.numbers(column)
+    i = _first_non_increase(t)
+    if i is not None:
+        raise table.error(_increase_problem(t, i, "row", table.row), i + 1, column)
+    return t
+
+
+def _check_within(table: CsvTable, checks: dict, limits: DataLimits | None) -> None:
+    """Each ``column: limit name`` of ``checks`` within ``limits`` (``None``: no range checks)."""
+    if limits is None:
+        return
+    for col, name in checks.items():
+        i = limits.first_outside(name, table.numbers(col))
+        if i is not None:
+            raise table.error(limits.outside(name, table.numbers(col)[i]), i, col)
+
+
+def _read_index(path: Path, limits) -> CsvTable:
+    table = read_csv_checked(path, ("trial_id",) + STATIC_COLUMNS, numeric=STATIC_COLUMNS, text=("trial_id",),
+                             id_column="trial_id", dtype={"trial_id": str})
+    ids = table.df["trial_id"]
+    dup = np.flatnonzero(ids.duplicated().to_numpy())
+    if dup.size:
+        j = int(dup[0])
+        first = int(np.flatnonzero((ids == ids.iloc[j]).to_numpy())[0])
+        raise table.error(f"duplicate trial id {ids.iloc[j]!r} (rows {table.row(first)} and {table.row(j)})", j,
+                          "trial_id")
+    _check_within(table, _RAW_LIMITS["trials"], limits)
+    return table
+
+
+def _read_ft(path: Path, trial: str, limits) -> dict:
+    """The segments of one force/torque file, checked (see the module docstring)."""
+    table = read_csv_checked(path, ("t", "segment") + FT_COLUMNS, numeric=("t",) + FT_COLUMNS, text=("segment",),
+                             trial=trial)
+    seg = table.df["segment"]
+    order = pd.Index(SEGMENTS).get_indexer(seg)  # index into SEGMENTS, -1 for an unknown name
+    if (order < 0).any():
+        i = int(np.argmax(order < 0))
+        raise table.error(f"unknown segment {seg.iloc[i]!r} (expected {', '.join(SEGMENTS)})", i, "segment")
+    back = np.flatnonzero(np.diff(order) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise table.error(f"segment {seg.iloc[i]!r} after {seg.iloc[i - 1]!r}: each segment comes once, in the "
+                          f"order {', '.join(SEGMENTS)}", i, "segment")
+    present = [SEGMENTS[k] for k in np.unique(order)]
+    for s in SEGMENTS:
+        if s not in present:
+            raise table.error(f"force/torque segment {s!r} is missing (the file has {', '.join(present)})",
+                              field="segment")
+    t = _check_increasing(table)
+    pour = np.flatnonzero(order == SEGMENTS.index("pour"))
+    k = np.arange(pour.size)
+    off = np.flatnonzero(np.abs(t[pour] - k / FT_RATE) > 0.5 / FT_RATE)
+    if off.size:
+        j = int(off[0])
+        raise table.error(f"pour sample {j} is at t={t[pour[j]]:.6g} s, off the pour's 1 kHz grid from t = 0 "
+                          f"(expected {k[j] / FT_RATE:.6g} s within half a sample): ingest reads the pour's k-th "
+                          "sample as t = k/1000 s", int(pour[j]), "t")
+    _check_within(table, _RAW_LIMITS["ft"], limits)
+    return {s: g[list(FT_COLUMNS)].to_numpy(float) for s, g in table.df.groupby("segment", sort=False)}
+
+
+def _read_tracker(path: Path, trial: str, limits) -> tuple[np.ndarray, np.ndarray]:
+    table = read_csv_checked(path, ("t",) + TRACKER_COLUMNS, numeric=("t",) + TRACKER_COLUMNS, trial=trial)
+    if len(table.df) < 2:
+        raise table.error("one data row; the tracker stream needs at least two samples")
+    t = _check_increasing(table)
+    _check_within(table, _RAW_LIMITS["tracker"], limits)
+    tracker = table.df[list(TRACKER_COLUMNS)].to_numpy(float)
+    if limits is not None:  # theta comes from these rows one to one: name the row, not a step of the dataset
+        theta = tilt_from_orientation(*tracker[:, 3:].T)
+        i = limits.first_outside("theta_deg", theta)
+        if i is not None:
+            raise table.error(limits.outside("theta_deg", theta[i], "(the tilt from this row's pitch and roll)"),
+                              i, "theta")
+    return t, tracker
+
+
+def _stream_file(folder: Path, trial: str) -> Path:
+    """``<trial>.csv``, or ``<trial>.csv.gz`` where only that exists."""
+    plain = folder / f"{trial}.csv"
+    gz = folder / f"{trial}.csv.gz"
+    return gz if gz.exists() and not plain.exists() else plain
+
+
+def read_raw_dir(raw_dir, limits: DataLimits | None = DEFAULT_LIMITS) -> list[RawTrial]:
+    """Read a raw directory in the documented CSV layout, checking it (module docstring).
+
+    Parameters
+    ----------
+    raw_dir : path-like
+    limits : DataLimits or None
+        Ranges for the static features, the raw force/torque axes and the tracker's
+        angles; ``None`` skips the range checks only.
+
+    Raises
+    ------
+    PourDataError
+        Naming the file, the trial, the row and the column of the first problem.
+    """
     raw_dir = Path(raw_dir)
-    index = _read_csv(raw_dir / "trials.csv", ("trial_id",) + STATIC_COLUMNS, None)
+    if not raw_dir.is_dir():
+        raise PourDataError("not a raw directory (one holding trials.csv, ft/ and tracker/)", file=raw_dir)
+    index = _read_index(raw_dir / "trials.csv", limits)
     raws = []
-    for _, row in index.iterrows():
+    for _, row in index.df.iterrows():
         tid = str(row["trial_id"])
-        ft_path = raw_dir / "ft" / f"{tid}.csv"
-        ft = _read_csv(ft_path, ("t", "segment") + FT_COLUMNS, tid)
-        bad = ~np.isfinite(ft[list(FT_COLUMNS)].to_numpy(float))
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise PourDataError(f"non-finite value at row {r + 2}", file=ft_path, trial=tid, field=FT_COLUMNS[c])
-        segs = {s: g[list(FT_COLUMNS)].to_numpy(float) for s, g in ft.groupby("segment", sort=False)}
-        tr_path = raw_dir / "tracker" / f"{tid}.csv"
-        tr = _read_csv(tr_path, ("t",) + TRACKER_COLUMNS, tid)
-        arr = tr[list(TRACKER_COLUMNS)].to_numpy(float)
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise PourDataError(f"non-finite value at row {r + 2}", file=tr_path, trial=tid, field=TRACKER_COLUMNS[c])
-        info = {k: row[k] for k in index.columns if k != "trial_id"}
-        raws.append(RawTrial(tid, segs, tr["t"].to_numpy(float), arr, info))
+        segs = _read_ft(_stream_file(raw_dir / "ft", tid), tid, limits)
+        tracker_t, tracker = _read_tracker(_stream_file(raw_dir / "tracker", tid), tid, limits)
+        info = {k: row[k] for k in index.df.columns if k != "trial_id"}
+        raws.append(RawTrial(tid, segs, tracker_t, tracker, info))
     return raws
 
 
-def ingest_dir(raw_dir) -> PourDataset:
-    """Read and ingest a raw CSV directory."""
-    raws = read_raw_dir(raw_dir)
-    return ingest(raws, source=str(raw_dir))
+def ingest_dir(raw_dir, limits: DataLimits | None = DEFAULT_LIMITS) -> PourDataset:
+    """Read, check and ingest a raw CSV directory.
+
+    Parameters
+    ----------
+    raw_dir : path-like
+    limits : DataLimits or None
+        Checked on the raw streams (:func:`read_raw_dir`) and on the ingested dataset
+        (:func:`check_limits`); ``None`` skips the range checks only.
+    """
+    raws = read_raw_dir(raw_dir, limits)
+    ds = ingest(raws, source=str(raw_dir))
+    if limits is not None:
+        check_limits(ds, limits, file=raw_dir)
+    return ds

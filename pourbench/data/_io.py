@@ -4,7 +4,8 @@ Formats that every command taking a dataset PATH accepts:
 
 * ``*.npz`` -- pourbench's own format (:func:`save`): arrays ``theta, force, lengths,
   context, dt`` and every metadata column as its own array (``meta__<name>``), with
-  ``meta_columns`` giving their order.  Round-trips exactly.
+  ``meta_columns`` giving their order, and ``format_version`` (1; a file without one
+  is read as version 1, as files before the field existed were).  Round-trips exactly.
 * ``*.npy`` -- an ``(n, T, 10)`` array in the paper's layout, zero padded; each trial's
   length is where its static features end (they are non-zero in any real trial).
 * a directory of ``*.csv`` files, one per trial (the file stem is the trial id), with
@@ -15,6 +16,11 @@ Formats that every command taking a dataset PATH accepts:
 
 Data without identities gets them from the static features: each distinct
 ``(d_cup, h_cup)`` is a cup, each ``(d_ctn, h_ctn)`` a container, each ``rho`` a material.
+
+Every format is checked as it is read (:func:`load`): its structure (shapes, numeric
+arrays, finite values, constant static features; for CSV files each bad cell is named by
+file, trial, row and column) and, unless ``limits=None``, the physical ranges of
+:class:`~pourbench.data.DataLimits`.
 """
 
 from __future__ import annotations
@@ -27,7 +33,9 @@ import numpy as np
 import pandas as pd
 
 from .._utils import atomic_dir, atomic_path
+from ._csv import read_csv_checked
 from ._ingest import ingest_dir
+from ._limits import DEFAULT_LIMITS, DataLimits, check_limits
 from ._schema import DT, FEATURES, PourDataError, PourDataset, fill_identities, validate
 
 _FORMAT_VERSION = 1
@@ -54,42 +62,85 @@ def save(ds: PourDataset, path: str | PathLike) -> Path:
     return path
 
 
+def _npz_array(z, key: str, path: Path, kinds: str = "iuf") -> np.ndarray:
+    """Array ``key`` of an open archive, refused unless its dtype kind is in ``kinds``."""
+    if key not in z.files:
+        raise PourDataError("missing array", file=path, field=key)
+    try:
+        arr = z[key]
+    except ValueError:  # object arrays need pickle, which a data file must not
+        raise PourDataError("stored as Python objects (object dtype), which pourbench does not unpickle",
+                            file=path, field=key) from None
+    if arr.dtype.kind not in kinds:
+        what = {"iuf": "numbers", "U": "text"}.get(kinds, "text or numbers")
+        raise PourDataError(f"stored as {arr.dtype} ({_KIND_NAMES.get(arr.dtype.kind, arr.dtype.kind)}), "
+                            f"expected {what}", file=path, field=key)
+    return arr
+
+
+_KIND_NAMES = {"U": "strings", "S": "bytes", "O": "objects", "b": "booleans", "c": "complex numbers",
+               "M": "dates", "m": "time spans", "V": "raw records"}
+
+
 def _load_npz(path: Path) -> PourDataset:
     if not zipfile.is_zipfile(path):
         raise PourDataError("not an .npz archive (not a zip file)", file=path)
     with np.load(path, allow_pickle=False) as z:
-        for key in ("theta", "force", "lengths", "context", "meta_columns"):
+        for key in ("theta", "force", "lengths", "context", "meta_columns", "dt"):
             if key not in z.files:
                 raise PourDataError("missing array", file=path, field=key)
-        meta = pd.DataFrame({c: z[f"meta__{c}"] for c in z["meta_columns"]})
+        if "format_version" in z.files:  # files from before the field are version 1
+            version = _npz_array(z, "format_version", path)
+            if version.shape != () or version.dtype.kind not in "iu" or int(version) != _FORMAT_VERSION:
+                raise PourDataError(f"unknown format_version {version.tolist()!r}: this pourbench reads version "
+                                    f"{_FORMAT_VERSION} (a file from a newer pourbench?)", file=path,
+                                    field="format_version")
+        theta, force = _npz_array(z, "theta", path), _npz_array(z, "force", path)
+        lengths, context = _npz_array(z, "lengths", path), _npz_array(z, "context", path)
+        dt = _npz_array(z, "dt", path)
+        if lengths.dtype.kind == "f" and not np.array_equal(lengths, np.round(lengths)):
+            raise PourDataError("lengths must be whole numbers of steps", file=path, field="lengths")
+        if dt.size != 1:
+            raise PourDataError(f"dt must be one number, got shape {dt.shape}", file=path, field="dt")
+        columns = _npz_array(z, "meta_columns", path, kinds="U")
+        meta = pd.DataFrame({c: _npz_array(z, f"meta__{c}", path, kinds="iufbU") for c in columns})
         for c in meta.columns:
             if meta[c].dtype.kind == "U":
                 meta[c] = meta[c].astype(object)
         ds = PourDataset.__new__(PourDataset)
-        ds.theta, ds.force = z["theta"].astype(float), z["force"].astype(float)
-        ds.lengths, ds.context = z["lengths"].astype(np.int64), z["context"].astype(float)
-        ds.meta, ds.dt, ds.source = meta, float(z["dt"]), str(path)
+        ds.theta, ds.force = theta.astype(float), force.astype(float)
+        ds.lengths, ds.context = lengths.astype(np.int64), context.astype(float)
+        ds.meta, ds.dt, ds.source = meta, float(dt), str(path)
         ds.lab = str(z["lab"]) if "lab" in z.files else None
     validate(ds, file=path)
     return ds
 
 
-def check_trial_block(block, file, trial, unit: str, first_index: int) -> None:
-    """One trial in the paper's ``(T, 10)`` layout: finite, static features constant."""
-    bad = ~np.isfinite(block)
-    if bad.any():
-        t, j = np.argwhere(bad)[0]
-        raise PourDataError(f"non-finite value at {unit} {t + first_index}", file=file, trial=trial,
-                            field=FEATURES[j])
+def _static_change(block: np.ndarray) -> tuple[int, int] | None:
+    """``(step, feature)`` where a trial's static features first change, or ``None``.
+
+    ``block`` is one trial in the paper's ``(T, 10)`` layout; a feature whose spread is
+    within 1e-9 of its value (rounding in a CSV) counts as constant.
+    """
     spread = np.ptp(block[:, 2:], axis=0)
-    if np.any(spread > 1e-9 * np.maximum(1, np.abs(block[0, 2:]))):
-        j = int(np.argmax(spread)) + 2
-        raise PourDataError("static feature changes within the trial", file=file, trial=trial,
-                            field=FEATURES[j])
+    if not np.any(spread > 1e-9 * np.maximum(1, np.abs(block[0, 2:]))):
+        return None
+    j = int(np.argmax(spread))
+    return int(np.argmax(block[:, 2 + j] != block[0, 2 + j])), j + 2
 
 
 def _load_npy(path: Path) -> PourDataset:
-    arr = np.load(path, allow_pickle=False)
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":  # numpy would call any other file "pickled data"
+            raise PourDataError("not an .npy file (no NumPy header)", file=path)
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except ValueError:  # an object array: it needs pickle, which a data file must not
+        raise PourDataError("stored as Python objects (object dtype), which pourbench does not unpickle",
+                            file=path, field="dtype") from None
+    if arr.dtype.kind not in "iuf":
+        raise PourDataError(f"stored as {arr.dtype} ({_KIND_NAMES.get(arr.dtype.kind, arr.dtype.kind)}), "
+                            "expected numbers", file=path, field="dtype")
     if arr.ndim != 3 or arr.shape[2] != len(FEATURES):
         raise PourDataError(f"expected an (n, T, 10) array in the order {FEATURES}, got shape "
                             f"{arr.shape}", file=path, field="shape")
@@ -102,7 +153,15 @@ def _load_npy(path: Path) -> PourDataset:
         if L == 0:
             raise PourDataError("trial has no non-zero static features (length 0)", file=path,
                                 trial=tid, field="length")
-        check_trial_block(arr[i, :L], path, tid, "step", 0)
+        block = arr[i, :L]
+        bad = ~np.isfinite(block)
+        if bad.any():
+            t, j = np.argwhere(bad)[0]
+            raise PourDataError(f"non-finite value at step {t}", file=path, trial=tid, field=FEATURES[j])
+        change = _static_change(block)
+        if change is not None:
+            raise PourDataError(f"static feature changes within the trial (at step {change[0]})", file=path,
+                                trial=tid, field=FEATURES[change[1]])
     context = arr[np.arange(arr.shape[0]), 0, 2:]
     meta = fill_identities(pd.DataFrame({"trial_id": [f"trial_{i:04d}" for i in range(arr.shape[0])]}), context)
     theta = np.where(np.arange(arr.shape[1])[None] < lengths[:, None], arr[:, :, 0], 0.0)
@@ -116,15 +175,12 @@ def _load_csv_dir(path: Path) -> PourDataset:
         raise PourDataError("no per-trial *.csv files found", file=path)
     thetas, forces, ctx, ids = [], [], [], []
     for f in files:
-        df = pd.read_csv(f)
         tid = f.stem
-        for col in FEATURES:
-            if col not in df.columns:
-                raise PourDataError("missing column", file=f, trial=tid, field=col)
-        if len(df) == 0:
-            raise PourDataError("no rows (length 0)", file=f, trial=tid, field="length")
-        block = df[list(FEATURES)].to_numpy(float)
-        check_trial_block(block, f, tid, "row", 2)  # row numbers as a spreadsheet shows them
+        table = read_csv_checked(f, FEATURES, numeric=FEATURES, trial=tid)
+        block = table.df[list(FEATURES)].to_numpy(float)
+        change = _static_change(block)
+        if change is not None:
+            raise table.error("static feature changes within the trial", change[0], FEATURES[change[1]])
         thetas.append(block[:, 0])
         forces.append(block[:, 1])
         ctx.append(block[0, 2:])
@@ -137,7 +193,8 @@ def _load_csv_dir(path: Path) -> PourDataset:
     meta = pd.DataFrame({"trial_id": ids})
     extra = path / "trials.csv"
     if extra.exists():
-        more = pd.read_csv(extra, dtype={"trial_id": str})
+        more = read_csv_checked(extra, ("trial_id",), text=("trial_id",), id_column="trial_id",
+                                dtype={"trial_id": str}).df
         meta = meta.merge(more, on="trial_id", how="left")
     context = np.array(ctx)
     return PourDataset(theta, force, lengths, context, fill_identities(meta, context), DT, str(path))
@@ -154,17 +211,37 @@ def write_csv_dir(ds: PourDataset, out_dir: str | PathLike) -> Path:
     return out_dir
 
 
-def load(path: str | PathLike) -> PourDataset:
-    """Load a dataset from any supported format (see the module docstring)."""
+def load(path: str | PathLike, limits: DataLimits | None = DEFAULT_LIMITS) -> PourDataset:
+    """Load a dataset from any supported format (see the module docstring), checked.
+
+    Parameters
+    ----------
+    path : path-like
+        An ``.npz``, an ``.npy``, a directory of per-trial CSVs or a raw directory.
+    limits : DataLimits or None
+        The physical ranges the values must lie within (default
+        :data:`DEFAULT_LIMITS`; widen them for an unusual rig).  ``None`` skips the
+        range checks and only those, for a file already checked once (a job worker
+        re-loading its run's dataset).
+
+    Raises
+    ------
+    PourDataError
+        Naming the file, the trial, the row (CSV) and the field of the first problem.
+    """
     path = Path(path)
     if not path.exists():
         raise PourDataError("no such file or directory", file=path)
     if path.is_dir():
         if (path / "ft").is_dir() and (path / "trials.csv").exists():
-            return ingest_dir(path)
-        return _load_csv_dir(path)
-    if path.suffix == ".npz":
-        return _load_npz(path)
-    if path.suffix == ".npy":
-        return _load_npy(path)
-    raise PourDataError("unknown dataset format (expected .npz, .npy or a directory of CSVs)", file=path)
+            return ingest_dir(path, limits)
+        ds = _load_csv_dir(path)
+    elif path.suffix == ".npz":
+        ds = _load_npz(path)
+    elif path.suffix == ".npy":
+        ds = _load_npy(path)
+    else:
+        raise PourDataError("unknown dataset format (expected .npz, .npy or a directory of CSVs)", file=path)
+    if limits is not None:
+        check_limits(ds, limits, file=path)
+    return ds

@@ -17,17 +17,34 @@ RECORDED_META = ("trial_id",) + IDENTITY_FIELDS
 
 
 class PourDataError(ValueError):
-    """Bad input data: the message names the file, the trial and the field."""
+    """Bad input data: the message names the file, the trial, the row and the field.
 
-    def __init__(self, problem: str, *, file=None, trial=None, field=None):
+    Parameters
+    ----------
+    problem : str
+        What is wrong, one line.
+    file, trial : optional
+        Where: the file (a path) and the trial's id.
+    row : int, optional
+        The row of a CSV file as a spreadsheet shows it (the header is row 1).
+    field : str, optional
+        The field: a column, an array or a feature's name.
+
+    The message reads ``file F, trial T, row R, field 'x': problem``, leaving out what
+    is not known.
+    """
+
+    def __init__(self, problem: str, *, file=None, trial=None, row=None, field=None):
         where = []
         if file is not None:
             where.append(f"file {file}")
         if trial is not None:
             where.append(f"trial {trial}")
+        if row is not None:
+            where.append(f"row {row}")
         if field is not None:
             where.append(f"field {field!r}")
-        self.file, self.trial, self.field = file, trial, field
+        self.file, self.trial, self.row, self.field = file, trial, row, field
         super().__init__((", ".join(where) + ": " if where else "") + problem)
 
 

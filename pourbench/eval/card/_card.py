@@ -19,8 +19,9 @@ from collections import OrderedDict
 import numpy as np
 import pandas as pd
 
-from ...data import SPLITS, PourDataset, default_fold, split
+from ...data import SPLITS, DataLimits, PourDataset, default_fold, split
 from ..metrics._dtw import dtw_pairs
+from ._outliers import outlier_stats
 
 SPILL_THRESHOLD_ML = 0.5  # below this a "spill" is sensor-level dribble, not a spill
 RATIO_TOLERANCE = 0.10  # poured/target within +-10 % counts as on target
@@ -39,13 +40,21 @@ def _describe(x):
     return {"min": q[0], "q25": q[1], "median": q[2], "q75": q[3], "max": q[4], "mean": float(np.mean(x))}
 
 
-def card_stats(ds: PourDataset) -> tuple[dict, np.ndarray, np.ndarray]:
+def card_stats(ds: PourDataset, limits: DataLimits | None = None) -> tuple[dict, np.ndarray, np.ndarray]:
     """Everything the card prints.
+
+    Parameters
+    ----------
+    ds : PourDataset
+    limits : DataLimits, optional
+        The limits the data was loaded with, for the outliers' "at the edge" (default:
+        the defaults).
 
     Returns
     -------
     stats : dict
-        Counts, distributions, per-material medians, default split sizes and, under
+        Counts, distributions, under ``"outliers"`` the output of
+        :func:`outlier_stats`, per-material medians, default split sizes and, under
         ``"realism"``, the output of :func:`realism_stats`.
     seconds : ndarray, shape (n,)
         Trial durations (s).
@@ -68,6 +77,7 @@ def card_stats(ds: PourDataset) -> tuple[dict, np.ndarray, np.ndarray]:
                    for c in ("subject", "cup", "container", "material")},
         "length_s": _describe(seconds),
         "peak_deg": _describe(peak),
+        "outliers": outlier_stats(ds, limits),
         "by_material": {},
         "splits": {},
     }

@@ -5,6 +5,8 @@ from __future__ import annotations
 from ...data import PourDataset
 from ._card import RATIO_TOLERANCE, SPILL_THRESHOLD_ML
 
+MAX_OUTLIER_LINES = 20  # the rest is in the JSON
+
 
 def format_card(ds: PourDataset, stats: dict) -> str:
     """The card as text (markdown-ish), from :func:`card_stats`' ``stats``."""
@@ -15,6 +17,8 @@ def format_card(ds: PourDataset, stats: dict) -> str:
         d = stats[key]
         lines.append(f"{key}: min {d['min']:.2f}  q25 {d['q25']:.2f}  median {d['median']:.2f}  "
                      f"q75 {d['q75']:.2f}  max {d['max']:.2f} {unit}")
+    if "outliers" in stats:
+        lines += [""] + _format_outliers(stats["outliers"])
     lines += ["", "per material (medians): n, length s, peak deg, angle when 30 % had left (deg)"]
     for m, d in stats["by_material"].items():
         lines.append(f"  {m:8s} {d['n']:5d} {d['length_s']:7.2f} {d['peak_deg']:8.1f} {d['onset_deg']:8.1f}")
@@ -33,6 +37,21 @@ def format_card(ds: PourDataset, stats: dict) -> str:
 def _fmt(x, spec: str = ".2f") -> str:
     return "n/a" if x is None else format(x, spec)
 
+
+
+def _format_outliers(o: dict) -> list[str]:
+    """The card's outliers: one line per flagged trial and field, at most 20."""
+    items = o["items"]
+    head = (f"outliers (robust z beyond {o['z_threshold']:g} among the trials, or within "
+            f"{o['edge_fraction'] * 100:g} % of a limit's bound): ")
+    if not items:
+        return [head + "none"]
+    lines = [head + f"{len(items)}"]
+    for d in items[:MAX_OUTLIER_LINES]:
+        lines.append(f"  {d['trial']:12s} {d['field']:14s} {d['value']:12.4g}  {d['reason']}")
+    if len(items) > MAX_OUTLIER_LINES:
+        lines.append(f"  ... and {len(items) - MAX_OUTLIER_LINES} more (all in --json)")
+    return lines
 
 
 def _format_realism(r: dict) -> list[str]:

@@ -2,24 +2,27 @@
 validation that tunes every method the same way, and robustness over lab draws.
 
 Modules: ``_tuning`` (the inner validation) <- ``_plan`` (folds, jobs and their keys, the
-schedule; reads the methods' tags) <- ``_jobs`` (one job, the shared caches) <- ``_run``
+schedule; reads the methods' tags); ``_judge`` (where closed loop is judged: the physics or
+the shared learned ``frc``) <- ``_jobs`` (one job, the shared caches) <- ``_run``
 (a whole run: dataset, resume, executors, outputs) <- ``_robustness``; ``_runfile`` (the
 checked request of a run: :class:`RunConfig`).
 """
 
 from ._jobs import demo_dtw_matrix, run_job, tuned_params
+from ._judge import JUDGE_SEED, force_model, judge_environment, resolve_env
 from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_jobs, runnable_folds, spread_folds
 from ._robustness import run_robustness
 from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark
 from ._runfile import ENVS, RunConfig, UsageError, build_config, parse_value, read_run_file
-from ._tuning import (TUNING_BUDGET, TUNING_SEED, candidates, choose, inner_fold, inner_split, select_checkpoint, tune,
-                      validation_scores)
+from ._tuning import (TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, inner_fold, inner_split,
+                      select_checkpoint, tune, validation_scores)
 
 __all__ = [
     "run_benchmark", "RunReport", "DEFAULT_OUT", "materialise_dataset", "plan_jobs", "job_params", "longest_first",
     "run_job", "runnable_folds", "spread_folds", "demo_dtw_matrix", "JobSpec", "tuned_params", "MIN_TEST_TRIALS",
     "RunConfig", "UsageError", "build_config", "parse_value", "read_run_file", "ENVS",
     "tune", "candidates", "choose", "inner_fold", "inner_split", "validation_scores", "select_checkpoint",
-    "TUNING_BUDGET", "TUNING_SEED",
+    "TUNING_BUDGET", "TUNING_SEED", "Validation",
+    "JUDGE_SEED", "resolve_env", "force_model", "judge_environment",
     "run_robustness",
 ]

@@ -23,18 +23,15 @@ from ... import __version__
 from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ...data import PourDataset, load, split
 from ...methods import get_method, get_method_class, rollout
-from ...sim import PhysicsEnv
-from ..metrics import bootstrap_w1_ratio, dtw_matrix, histogram, matrix_scores, out_of_range, outcome, summarise, units
+from ..metrics import (bootstrap_w1_ratio, dtw_matrix, has_ground_truth, histogram, matrix_scores, not_available,
+                       outcome, out_of_range, rollout_ending, summarise, units)
 from ..records import JobRecord, read_job, write_job
+from ._judge import cache_path, judge_environment, validation_for
 from ._plan import JobSpec
 from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, select_checkpoint, tune
 
 N_EXAMPLES = 6
 PathLike = str | _OsPathLike
-
-
-def _cache_path(out_dir, kind, split_name, fold, dataset_hash, suffix):
-    return Path(out_dir) / "cache" / f"{kind}__{split_name}__{'-'.join(fold)}__{dataset_hash}{suffix}"
 
 
 _DATASETS: dict = {}
@@ -47,14 +44,15 @@ def register_dataset(path: str, dataset: PourDataset) -> None:
 
 def _dataset(path):
     if path not in _DATASETS:
-        _DATASETS[path] = load(path)
+        # the run checked the data's ranges before any job (with the user's limits)
+        _DATASETS[path] = load(path, limits=None)
     return _DATASETS[path]
 
 
 def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fold: Sequence[str],
                     dataset_hash: str, n_jobs: int | None = None) -> np.ndarray:
     """DTW between every pair of test trials of (split, fold), cached on disk."""
-    p = _cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
+    p = cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
     if p.exists():
         try:
             return np.load(p, allow_pickle=False)
@@ -68,33 +66,17 @@ def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fo
     return D
 
 
-def force_model(out_dir: PathLike, train: PourDataset, split_name: str, fold: Sequence[str], seed: int, preset: str,
-                dataset_hash: str, progress: bool = False):
-    """The ``frc`` network of (split, fold, seed), trained once and cached."""
-    import joblib
-
-    from ...methods import ForceModel  # torch: imported only when the learned environment is asked for
-
-    p = _cache_path(out_dir, f"frc-{preset}-s{seed}", split_name, fold, dataset_hash, ".joblib")
-    if p.exists():
-        try:
-            return joblib.load(p)
-        except Exception:
-            p.unlink()
-    model = ForceModel(preset=preset, progress=progress).fit(train, seed=seed)
-    with atomic_path(p, suffix=".joblib") as tmp:
-        joblib.dump(model, tmp)
-    return model
-
-
 def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
     """The job's tuned parameters: chosen once per (method config, split, fold) with
     :data:`~pourbench.eval._tuning.TUNING_SEED` and shared by every seed (the seeds
     measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
-    ident = json.dumps({"config": spec.config, "tuning": candidates(spec.method, spec.params),
-                        "budget": TUNING_BUDGET, "version": __version__}, sort_keys=True)
+    ident = {"config": spec.config, "tuning": candidates(spec.method, spec.params), "budget": TUNING_BUDGET,
+             "version": __version__}
+    if spec.env != "physics":  # (the physics' key stays what it was)
+        ident["env"], ident["frc_preset"] = spec.env, spec.preset
+    ident = json.dumps(ident, sort_keys=True)
     digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
-    p = _cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
+    p = cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
     p.parent.mkdir(parents=True, exist_ok=True)
     with FileLock(str(p) + ".lock"):
         if p.exists():
@@ -103,7 +85,8 @@ def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
                 return got["params"], {**got["record"], "cached": True}
             except (ValueError, KeyError):
                 p.unlink()
-        params, record = tune(spec.method, spec.params, train, spec.split, TUNING_SEED)
+        params, record = tune(spec.method, spec.params, train, spec.split, TUNING_SEED,
+                              validation=validation_for(spec, has_ground_truth(train)))
         atomic_write_text(p, json.dumps({"params": params, "record": record}, default=float))
     return params, record
 
@@ -159,6 +142,7 @@ def _run_job(spec: JobSpec) -> dict:
     try:
         _configure_worker(spec.threads)
         ds = _dataset(spec.dataset_path)
+        ground_truth = has_ground_truth(ds)
         train, test = split(ds, spec.split, spec.fold)
         D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
         t0 = time.perf_counter()
@@ -174,19 +158,14 @@ def _run_job(spec: JobSpec) -> dict:
         if checkpointed:
             # early stopping: trained on the inner fold's training trials, the checkpoint
             # chosen closed loop on the held-out training elements
-            tuning = select_checkpoint(method, train, spec.split, spec.seed)
+            tuning = select_checkpoint(method, train, spec.split, spec.seed, validation_for(spec, ground_truth))
         else:
             # methods see what a real lab records, never the synthetic lab's ground truth
             method.fit(train.recorded(), seed=spec.seed)
         fit_s = time.perf_counter() - t0
-        if spec.env == "physics":
-            env = PhysicsEnv(test, noise=True, seed=spec.seed)
-        elif spec.env == "frc":
-            frc = force_model(spec.out_dir, train, spec.split, spec.fold, spec.seed, spec.preset,
-                              spec.dataset_hash)
-            env = frc.force_env(test.context)
-        else:
-            raise ValueError(f"unknown environment {spec.env!r}")
+        t0 = time.perf_counter()
+        env, judge = judge_environment(spec, train, test)
+        judge_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         r = rollout(method, env, test.context, test.theta[:, 0], t_max=ds.t_max)
         rollout_s = time.perf_counter() - t0
@@ -200,12 +179,15 @@ def _run_job(spec: JobSpec) -> dict:
         paired = np.diag(D2)
         scoring_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        out = outcome(test, r.theta, r.lengths, r.stopped)
         train_max = float(max(t.max() for t in train.theta_list()))
-        out["out_of_range"] = out_of_range(r.theta, r.lengths, train_max)
+        if ground_truth:  # the generated rotations replayed in the ground-truth physics
+            out = outcome(test, r.theta, r.lengths, r.stopped)
+            out["out_of_range"] = out_of_range(r.theta, r.lengths, train_max)
+        else:  # recordings: how much a rollout pours is not known, so it is not reported
+            out = rollout_ending(r.theta, r.lengths, r.stopped, train_max)
         outcome_s = time.perf_counter() - t0
         metrics = summarise(scores, {"paired_dtw": paired, **out, "length_ratio": r.lengths / test.lengths})
-        bad = [k for k, v in metrics.items() if not np.isfinite(v)]
+        bad = [k for k, v in metrics.items() if v is not None and not np.isfinite(v)]
         if bad:
             raise FloatingPointError(f"non-finite metrics: {bad}")
         ex = np.arange(min(N_EXAMPLES, len(test)))
@@ -222,10 +204,13 @@ def _run_job(spec: JobSpec) -> dict:
                            "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
         record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
                         "tuning": tuning, "device": params.get("device", "cpu"),
-                        "intervals": {"w1_ratio": list(w1_interval)},
+                        "intervals": {"w1_ratio": list(w1_interval)}, "judge": judge,
+                        "not_available": not_available(metrics),
                         "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train)}
         record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
                          "outcome_s": outcome_s}
+        if spec.env != "physics":
+            record.timing["judge_s"] = judge_s
     except Exception as exc:
         record.status, record.metrics = "failed", None
         record.error, record.traceback = f"{type(exc).__name__}: {exc}", traceback.format_exc()

@@ -20,6 +20,7 @@ from pathlib import Path
 from ... import __version__
 from ...data import PourDataError, PourDataset, default_fold, folds, split
 from ...methods import get_method, get_method_class
+from ._judge import JUDGE_SEED
 from ._tuning import TUNING_BUDGET, candidates
 
 MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
@@ -60,8 +61,8 @@ class JobSpec:
                   "params": {k: v for k, v in self.config["params"].items() if k not in neutral}}
         ident = {"config": config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
                  "env": self.env, "dataset": self.dataset_hash, "version": __version__}
-        if self.env == "frc":
-            ident["frc_preset"] = self.preset
+        if self.env == "frc":  # the judge: its training preset and seed
+            ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
         if self.tune:  # what is searched is part of what determines the result
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
         return ident

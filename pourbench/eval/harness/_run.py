@@ -3,6 +3,7 @@ cluster, and the outputs; resumable, and never mixing results of another config.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -13,10 +14,10 @@ from pathlib import Path
 from ..._utils import atomic_write_text
 from ...data import PourDataError, PourDataset, load, save
 from ...lab import lab_fingerprint, synthetic_dataset
-from ...sim import PourParams
 from ..records import read_job
-from ..report import figures_up_to_date, make_figures, write_outputs
+from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
 from ._jobs import demo_dtw_matrix, register_dataset, run_job
+from ._judge import resolve_env
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
 from ._runfile import RunConfig
 
@@ -48,31 +49,42 @@ class RunReport:
         return [d["path"] for d in self.done] + list(self.skipped) + list(self.reused)
 
 
-def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int = 0) -> tuple[Path, PourDataset]:
-    """The run's dataset file and dataset: ``data`` when given, else the synthetic lab's
-    draw ``data_seed`` saved as ``out/dataset.npz``.  The lab is deterministic: a saved copy
-    made by the same lab code and arguments (``out/dataset.key``) stands in for
+def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int = 0,
+                        limits=None) -> tuple[Path, PourDataset]:
+    """The run's dataset file and dataset: ``data`` when given (checked against ``limits``,
+    a :class:`~pourbench.data.DataLimits`; default the documented ones), else the synthetic
+    lab's draw ``data_seed`` saved as ``out/dataset.npz``.  The lab is deterministic: a
+    saved copy made by the same lab code and arguments (``out/dataset.key``) stands in for
     regenerating it."""
+    from ...data import DataLimits
+
+    limits = limits if limits is not None else DataLimits()
     if data is not None:
         path = Path(data).resolve()
-        return path, load(path)
+        try:
+            return path, load(path, limits=limits)
+        except PourDataError:
+            raise
+        except Exception as exc:  # a file that is not what its suffix says
+            raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=data) from None
+    out.mkdir(parents=True, exist_ok=True)
     ds_path = (out / "dataset.npz").resolve()
     key_path = out / "dataset.key"
     key = lab_fingerprint(seed=data_seed)
     if ds_path.exists() and key_path.exists() and key_path.read_text().strip() == key:
         try:
-            return ds_path, load(ds_path)
+            return ds_path, load(ds_path, limits=limits)
         except PourDataError:
             pass
     fresh = synthetic_dataset(seed=data_seed)
     try:
-        same = ds_path.exists() and load(ds_path).content_hash() == fresh.content_hash()
+        same = ds_path.exists() and load(ds_path, limits=None).content_hash() == fresh.content_hash()
     except PourDataError:
         same = False
     if not same:
         save(fresh, ds_path)
     atomic_write_text(key_path, key + "\n")
-    return ds_path, load(ds_path)
+    return ds_path, load(ds_path, limits=limits)
 
 
 def _finished(path: Path) -> bool:
@@ -115,12 +127,19 @@ def _triage(specs, force: bool, reuse: tuple, report: RunReport) -> tuple[list, 
 
 def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None = None,
                   out_dir: str | PathLike | None = None, jobs: int = 1, backend: str = "loky",
-                  scheduler: str | None = None, force: bool = False, progress: bool = True, data_seed: int = 0,
-                  figures_dir: str | PathLike | None = None, reuse: tuple = ()) -> RunReport:
+                  scheduler: str | None = None, force: bool = False, progress: bool = True,
+                  data_seed: int | None = None, figures_dir: str | PathLike | None = None,
+                  reuse: tuple = ()) -> RunReport:
     """Run (or resume) the benchmark ``config`` asks for (default: :class:`RunConfig`'s
     defaults, every built-in on every split); see ``pourbench run --help``.
 
-    Writes the job records into ``out_dir/jobs/`` (default ``results/local/default``),
+    ``data``: a dataset path (default: ``config.data``, else the synthetic lab's draw
+    ``data_seed``, default ``config.lab_seed``).  The environment ``auto`` becomes the
+    physics where the data has the lab's ground truth, else the learned ``frc``
+    (:mod:`~pourbench.eval.harness._judge`).
+
+    Writes ``run.toml`` (the config, with its data source and content hash) and the job
+    records into ``out_dir/jobs/`` (default ``results/local/default``),
     ``summary.csv`` and ``report.md`` into ``out_dir``, and the figures into
     ``figures_dir`` when given.  ``reuse``: other results folders whose finished records
     of the same jobs (same key) are taken instead of computing them again (counted in
@@ -133,13 +152,22 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     t0 = time.perf_counter()
     phases = {}
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT
-    out.mkdir(parents=True, exist_ok=True)
-    ds_path, ds = materialise_dataset(out, data, data_seed)
+    data = data if data is not None else config.data
+    data_seed = data_seed if data_seed is not None else config.lab_seed
+    # recorded data is read and checked before anything is written
+    ds_path, ds = materialise_dataset(out, data, data_seed, config.data_limits())
     phases["dataset_s"] = time.perf_counter() - t0
-    notes = _check_dataset(ds, config.splits, config.folds)
     dataset_hash = ds.content_hash()
+    if config.data_hash is not None and data is not None and config.data_hash != dataset_hash:
+        log.warning("the run file recorded dataset hash %s for %s; it now has %s (the data changed)",
+                    config.data_hash, data, dataset_hash)
+    config = dataclasses.replace(config, env=resolve_env(config.env, ds), lab_seed=data_seed,
+                                 data=str(ds_path) if data is not None else None)
+    notes = _check_dataset(ds, config.splits, config.folds)
+    out.mkdir(parents=True, exist_ok=True)
+    config.write(out, ds)
     register_dataset(str(ds_path), ds)
-    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
+    threads = job_threads(jobs)
     specs = plan_jobs(ds, ds_path, dataset_hash, config, out, threads)
     report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them
@@ -167,13 +195,24 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     bar.close()
     phases["jobs_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
-    records = write_outputs(out, paths)
+    records = write_outputs(out, paths, config.verdict)
     if figures_dir is not None and records and not figures_up_to_date(records, figures_dir):
         make_figures(records, figures_dir)
+        if config.verdict:
+            paper_figures(records, figures_dir, config.verdict["method"])
     phases["report_figures_s"] = time.perf_counter() - t1
     report.wall_s = time.perf_counter() - t0
     report.phases = phases
     return report
+
+
+def job_threads(jobs: int) -> int:
+    """Threads per job: the cores shared among ``jobs`` workers, at most ``OMP_NUM_THREADS``
+    where it is set (a machine shared with other work, or a test runner that runs several
+    processes: oversubscribed torch threads spin and can slow a job several times)."""
+    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
+    cap = os.environ.get("OMP_NUM_THREADS", "")
+    return min(threads, int(cap)) if cap.isdigit() and int(cap) >= 1 else threads
 
 
 def _check_dataset(ds, splits, fold_mode) -> list:
@@ -181,11 +220,6 @@ def _check_dataset(ds, splits, fold_mode) -> list:
 
     Returns the notes of the folds that will be skipped.
     """
-    PourParams.from_table(ds.meta)  # ground truth for the physics environment
-    for col in ("v_poured_ml",):
-        if col not in ds.meta.columns:
-            raise PourDataError("outcome metrics need the demonstrations' poured volume", file=ds.source,
-                                field=col)
     notes = []
     for sp in splits:
         kept, skipped = runnable_folds(ds, sp, fold_mode)

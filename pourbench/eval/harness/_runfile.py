@@ -13,8 +13,17 @@ Run file::
     seeds = 3                         # of each stochastic method (deterministic ones: 1)
     preset = "default"                # the LSTM's training preset
     device = "cpu"                    # where the LSTMs train ("cuda": a GPU)
-    env = "physics"                   # or "frc"
+    env = "auto"                      # "physics" (needs the lab's ground truth), "frc" (the
+                                      # learned force environment), or auto: physics where it can
     tune = true                       # the inner validation of each job's parameters
+    lab_seed = 0                      # the synthetic lab's draw (when no data file is given)
+
+    [data]                            # optional: a dataset file instead of the synthetic lab
+    file = "recordings/"              # (relative to the run file); a run writes `hash` beside
+                                      # it, for the record (a different hash is a warning)
+
+    [limits]                          # optional: widen the data's plausibility limits
+    theta_deg = [-90, 270]            # (pourbench.data.DataLimits; --limit NAME=LO,HI)
 
     [methods.dmp-20]                  # a variant: its own name, a method and parameters
     method = "dmp"
@@ -40,8 +49,10 @@ from ...data import SPLITS
 from ...methods import PRESETS, InvalidParameterError, available_methods, default_methods, get_method_class
 
 FOLD_MODES = ("default", "all")
-ENVS = ("physics", "frc")
-RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune", "device")
+ENVS = ("auto", "physics", "frc")
+RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune", "device", "lab_seed", "data", "limits",
+            "verdict")
+DATA_KEYS = ("file", "hash", "lab")
 DEVICES = ("cpu", "cuda")
 
 
@@ -65,9 +76,14 @@ class RunConfig:
     folds: str = "default"
     seeds: int = 3
     preset: str = "default"
-    env: str = "physics"
+    env: str = "auto"
     tune: bool = True
     device: str = "cpu"
+    lab_seed: int = 0
+    data: str | None = None  # a dataset path; None: the synthetic lab's draw ``lab_seed``
+    data_hash: str | None = None  # the content hash a run file recorded for ``data`` (checked, warned)
+    limits: dict = field(default_factory=dict)  # DataLimits fields widened by the user
+    verdict: dict = field(default_factory=dict)  # the rule that calls a split a success (protocols/paper.toml)
 
     def base(self, label: str) -> str:
         return self.variants.get(label, label)
@@ -99,12 +115,54 @@ class RunConfig:
             raise UsageError(f"tune must be true or false, got {self.tune!r}")
         _check_choice("preset", self.preset, sorted(PRESETS))
         _check_choice("device", self.device, DEVICES)
+        if not isinstance(self.lab_seed, int) or isinstance(self.lab_seed, bool) or self.lab_seed < 0:
+            raise UsageError(f"lab seed must be a whole number >= 0, got {self.lab_seed!r}")
+        self.data_limits()
+        if self.verdict:
+            from ..report import check_verdict_rule
+
+            problems = check_verdict_rule(self.verdict)
+            if problems:
+                raise UsageError("[verdict]: " + "; ".join(problems))
+            if self.verdict["method"] not in self.methods:
+                raise UsageError(f"[verdict]: method {self.verdict['method']!r} is not among the methods of this "
+                                 f"run ({', '.join(self.methods)})")
         return self
 
-    def to_toml(self) -> str:
+    def data_limits(self):
+        """The data's plausibility limits: the defaults, widened by :attr:`limits`."""
+        from ...data import DataLimits, PourDataError
+
+        try:
+            return DataLimits.from_mapping(self.limits)
+        except PourDataError as exc:
+            raise UsageError(f"limits: {exc}") from None
+
+    def data_source(self, dataset=None) -> dict:
+        """What the run's data is, for ``run.toml``: the file and its content hash, or the
+        lab's version and seed (and the hash, once the dataset is built)."""
+        if self.data is not None:
+            src = {"file": str(self.data)}
+        else:
+            from ...lab import LAB_VERSION
+
+            src = {"lab": LAB_VERSION}
+        if dataset is not None:
+            src["hash"] = dataset.content_hash()
+        return src
+
+    def to_toml(self, dataset=None) -> str:
+        """The run file of this run; ``dataset``: the data it ran on, recorded in ``[data]``."""
         lines = ["# the run that produced this results directory (pourbench run --config run.toml)"]
         for key in ("splits", "folds", "seeds", "preset", "env", "tune", "device"):
             lines.append(f"{key} = {_toml_value(getattr(self, key))}")
+        if self.data is None:
+            lines.append(f"lab_seed = {self.lab_seed}")
+        lines += ["", "[data]"] + [f"{k} = {_toml_value(v)}" for k, v in self.data_source(dataset).items()]
+        if self.limits:
+            lines += ["", "[limits]"] + [f"{_toml_key(k)} = {_toml_value(list(v))}" for k, v in self.limits.items()]
+        if self.verdict:
+            lines += ["", "[verdict]"] + [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in self.verdict.items()]
         for label in self.methods:
             lines += ["", f"[methods.{_toml_key(label)}]"]
             if self.base(label) != label:
@@ -113,9 +171,9 @@ class RunConfig:
                 lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
         return "\n".join(lines) + "\n"
 
-    def write(self, out_dir) -> Path:
+    def write(self, out_dir, dataset=None) -> Path:
         path = Path(out_dir) / "run.toml"
-        atomic_write_text(path, self.to_toml())
+        atomic_write_text(path, self.to_toml(dataset))
         return path
 
 
@@ -183,22 +241,69 @@ def _check_params(label: str, base: str, params: dict) -> None:
         raise UsageError(f"method {label!r}: {exc}") from None
 
 
+def _data_table(table, run_file) -> tuple[str | None, str | None]:
+    """A run file's ``[data]``: the dataset file (relative to the run file) and its recorded hash."""
+    if not isinstance(table, dict):
+        raise UsageError(f"run file {run_file}: 'data' must be a table [data] with file = \"PATH\"")
+    unknown = sorted(set(table) - set(DATA_KEYS))
+    if unknown:
+        raise UsageError(f"run file {run_file}: unknown key(s) {', '.join(unknown)} in [data]; accepted: "
+                         f"{', '.join(DATA_KEYS)}")
+    file = table.get("file")
+    if file is not None and not isinstance(file, str):
+        raise UsageError(f"run file {run_file}: [data] file must be a path in quotes, got {file!r}")
+    if file is not None and run_file is not None and not Path(file).is_absolute():
+        file = str(Path(run_file).parent / file)
+    return file, table.get("hash") if file is not None else None
+
+
+def _limit_items(items) -> dict:
+    """``--limit NAME=LO,HI`` strings as ``{NAME: [LO, HI]}`` (the names and ranges are
+    checked by :class:`~pourbench.data.DataLimits`, in :meth:`RunConfig.check`)."""
+    out = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        try:
+            lo, hi = (float(v) for v in value.split(","))
+        except ValueError:
+            raise UsageError(f"--limit {item!r}: expected NAME=LO,HI with two numbers, e.g. theta_deg=-90,270") \
+                from None
+        if not eq or not name.strip():
+            raise UsageError(f"--limit {item!r}: expected NAME=LO,HI, e.g. theta_deg=-90,270")
+        out[name.strip()] = [lo, hi]
+    return out
+
+
 def _check_choice(what, value, accepted):
     if value not in accepted:
         raise UsageError(f"unknown {what} {value!r}; accepted: {', '.join(map(str, accepted))}")
 
 
 def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, seeds=None, preset=None,
-                 env=None, tune=None, device=None) -> RunConfig:
+                 env=None, tune=None, device=None, lab_seed=None, data=None, limits=()) -> RunConfig:
     """Combine a run file and command-line values (the latter win) and check everything.
 
     ``methods``: labels (a label is a method's name or a variant defined in the run file);
-    ``sets``: ``"LABEL.PARAM=VALUE"`` strings.
+    ``sets``: ``"LABEL.PARAM=VALUE"`` strings; ``data``: a dataset path (else the run
+    file's ``[data] file``, else the synthetic lab's draw ``lab_seed``); ``limits``:
+    ``"NAME=LO,HI"`` strings widening the data's plausibility limits.
     """
-    data = read_run_file(run_file) if run_file else {}
+    run_data = read_run_file(run_file) if run_file else {}
+    data_file, data_hash = _data_table(run_data.get("data", {}), run_file)
+    if data is not None:
+        data_file, data_hash = str(data), None
+    if data is not None and lab_seed is not None:
+        raise UsageError(f"--lab-seed draws the synthetic lab; it has no meaning with --data {data}: leave one out")
+    if data is None and data_file is not None and "lab_seed" in run_data:
+        raise UsageError(f"run file {run_file}: lab_seed draws the synthetic lab; it has no meaning with [data] "
+                         f"file = {data_file!r}: leave one out")
+    file_limits = run_data.get("limits", {})
+    if not isinstance(file_limits, dict):
+        raise UsageError(f"run file {run_file}: 'limits' must be a table [limits] of NAME = [LO, HI]")
+    limits = {**file_limits, **_limit_items(limits)}
     source = f"run file {run_file}: " if run_file else ""
     variants, params = {}, {}
-    file_methods = data.get("methods", {})
+    file_methods = run_data.get("methods", {})
     if not isinstance(file_methods, dict):
         raise UsageError(f"{source}'methods' must be tables [methods.NAME]")
     known = available_methods()
@@ -224,11 +329,18 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
     cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
                     params={k: v for k, v in params.items() if k in labels and v})
     given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune,
-             "device": device}
+             "device": device, "lab_seed": lab_seed}
     for key, value in given.items():
-        value = value if value is not None else data.get(key)
+        value = value if value is not None else run_data.get(key)
+        if key == "lab_seed" and data_file is not None:
+            continue  # a data file given on the command line outranks the run file's lab draw
         if value is not None:
             setattr(cfg, key, list(value) if key == "splits" else value)
+    cfg.data, cfg.data_hash, cfg.limits = data_file, data_hash, limits
+    verdict = run_data.get("verdict", {})
+    if not isinstance(verdict, dict):
+        raise UsageError(f"run file {run_file}: 'verdict' must be a table [verdict]")
+    cfg.verdict = verdict
     if isinstance(cfg.folds, str) and cfg.folds.isdigit():
         cfg.folds = int(cfg.folds)
     cfg.check()

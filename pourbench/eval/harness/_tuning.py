@@ -20,6 +20,13 @@ configuration is then fitted on the whole training set by the harness.
   each and the mean of the two ranks decides (ties: the lower W1-ratio, then the earlier
   candidate).  Rank averaging is scale-free and needs no weight between a shape score and
   an amount score.
+* **Data without ground truth** (recordings): nothing says how much a rollout pours, so
+  the rollouts run in the learned force environment (an ``frc`` trained on the inner
+  training trials only, :class:`Validation`) and the second score is the fraction of
+  rollouts whose own stop fired upright (``stopped``, higher is better).  A job judged in
+  the learned environment (``--env frc``) is tuned in it too, the same way.
+* **Small data.**  Where no inner fold holds out :data:`MIN_INNER_TEST` trials, nothing
+  is tuned: every method keeps its first candidate (its defaults) and the record says why.
 * **Inner fold.**  For each element kind of the split, a training element is held out,
   chosen deterministically: of the choices that hold out at least :data:`MIN_INNER_TEST`
   trials, the one with the largest held-out set that leaves at least a third of the
@@ -31,7 +38,8 @@ configuration is then fitted on the whole training set by the harness.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,7 +47,7 @@ from ...data import PourDataError, PourDataset, split
 from ...methods import get_method, get_method_class, rollout
 from ...sim import PhysicsEnv
 from ..metrics._dtw import dtw_matrix
-from ..metrics._outcome import outcome
+from ..metrics._outcome import ending, outcome
 from ..metrics._scores import matrix_scores
 
 TUNING_BUDGET = 4
@@ -87,25 +95,71 @@ def inner_fold(train: PourDataset, split_name: str) -> tuple[str, ...]:
     return best
 
 
+@dataclass(frozen=True)
+class Validation:
+    """How the inner validation's rollouts are run and ranked.
+
+    Attributes
+    ----------
+    env : {"physics", "frc"}
+        ``physics``: the ground-truth physics; ``frc``: the learned force environment of
+        ``force_model(inner_train, inner_fold)`` (trained on the inner training trials only).
+    ground_truth : bool
+        Whether the data has the lab's ground truth: the objective is then W1-ratio and the
+        pour error, else W1-ratio and ``stopped``.
+    force_model : callable, optional
+        ``(inner_train, inner_fold) -> ForceModel`` (env ``frc``); the harness caches it.
+    """
+
+    env: str = "physics"
+    ground_truth: bool = True
+    force_model: Callable | None = None
+
+    @property
+    def objective(self) -> tuple[str, str]:
+        return ("w1_ratio", "pour_error_pct") if self.ground_truth else ("w1_ratio", "stopped")
+
+    def describe(self) -> str:
+        return f"mean rank of {self.objective[0]} and {self.objective[1]}"
+
+    def environment(self, inner_train: PourDataset, fold: tuple, inner_test: PourDataset, seed: int):
+        """The environment the held-out training trials are rolled out in."""
+        if self.env == "physics":
+            return PhysicsEnv(inner_test, noise=True, seed=seed)
+        if self.force_model is None:
+            raise ValueError("the learned validation environment needs a force_model")
+        return self.force_model(inner_train, fold).force_env(inner_test.context)
+
+
+PHYSICS_VALIDATION = Validation()
+
+
 def validation_scores(method, inner_train: PourDataset | None, inner_test: PourDataset, seed: int,
-                      D_test: np.ndarray | None = None) -> dict:
+                      D_test: np.ndarray | None = None, env=None, ground_truth: bool = True) -> dict:
     """Fit ``method`` on ``inner_train`` (recorded view) and score it closed loop on ``inner_test``.
 
     ``inner_train=None``: score ``method`` as it is (already fitted).  ``D_test``: the DTW
     matrix of ``inner_test``'s demonstrations, when the caller has it (it is the same for
-    every candidate).  Returns ``w1_ratio``, ``pour_error_pct`` and ``stopped``."""
+    every candidate).  ``env``: the environment to roll out in (default: the physics of
+    ``inner_test``).  Returns ``w1_ratio``, ``stopped`` and, with ``ground_truth``,
+    ``pour_error_pct``."""
     if inner_train is not None:
         method.fit(inner_train.recorded(), seed=seed)
-    env = PhysicsEnv(inner_test, noise=True, seed=seed)
+    env = env if env is not None else PhysicsEnv(inner_test, noise=True, seed=seed)
     r = rollout(method, env, inner_test.context, inner_test.theta[:, 0], t_max=inner_test.t_max)
     demos = inner_test.theta_list()
     if D_test is None:
         D_test = dtw_matrix(demos, n_jobs=1)
     w1 = matrix_scores(D_test, dtw_matrix(r.theta_list(), demos, n_jobs=1))[0]["w1_ratio"]
-    out = outcome(inner_test, r.theta, r.lengths, r.stopped)
-    pe = float(np.median(np.abs(out["pour_error_pct"])))
-    return {"w1_ratio": float(w1) if np.isfinite(w1) else np.inf, "pour_error_pct": pe if np.isfinite(pe) else np.inf,
-            "stopped": float(np.mean(out["stopped"]))}
+    scores = {"w1_ratio": float(w1) if np.isfinite(w1) else np.inf}
+    if ground_truth:
+        out = outcome(inner_test, r.theta, r.lengths, r.stopped)
+        pe = float(np.median(np.abs(out["pour_error_pct"])))
+        scores["pour_error_pct"] = pe if np.isfinite(pe) else np.inf
+    else:
+        out = ending(r.theta, r.lengths, r.stopped)
+    scores["stopped"] = float(np.mean(out["stopped"]))
+    return scores
 
 
 def inner_split(train: PourDataset, split_name: str) -> tuple[tuple, PourDataset, PourDataset]:
@@ -117,67 +171,94 @@ def inner_split(train: PourDataset, split_name: str) -> tuple[tuple, PourDataset
     return fold, inner_train, inner_test
 
 
-def select_checkpoint(method, train: PourDataset, split_name: str, seed: int) -> dict:
+def select_checkpoint(method, train: PourDataset, split_name: str, seed: int,
+                      validation: Validation = PHYSICS_VALIDATION) -> dict:
     """Early stopping by the closed-loop score (for methods with ``checkpoints_``, the LSTMs).
 
     Fits ``method`` on the inner fold's training trials, scores each of its checkpoints
-    closed loop on the held-out training elements with :func:`validation_scores`, and
-    leaves it on the one :func:`choose` picks.  The method stays fitted on the inner
-    training trials: refitting on all of them would cost a second training and could not
-    use the chosen checkpoint's weights.  Returns the record of the selection.
+    closed loop on the held-out training elements with :func:`validation_scores` (in
+    ``validation``'s environment), and leaves it on the one :func:`choose` picks.  The
+    method stays fitted on the inner training trials: refitting on all of them would cost
+    a second training and could not use the chosen checkpoint's weights.  Returns the
+    record of the selection.
     """
-    fold, inner_train, inner_test = inner_split(train, split_name)
+    try:
+        fold, inner_train, inner_test = inner_split(train, split_name)
+    except PourDataError as exc:  # too few training trials to hold any out: the last checkpoint
+        method.fit(train.recorded(), seed=seed)
+        method.use_checkpoint(len(method.checkpoints_) - 1)
+        return {"searched": False, "kind": "checkpoint", "reason": _no_inner_fold(exc), "n_inner_train": len(train),
+                "chosen": method.checkpoints_[-1]}
     method.fit(inner_train.recorded(), seed=seed)
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
     table = []
     for i, ck in enumerate(method.checkpoints_):
         method.use_checkpoint(i)
-        table.append({"checkpoint": ck, **validation_scores(method, None, inner_test, seed, D_test)})
-    best = choose(table)
+        env = validation.environment(inner_train, fold, inner_test, seed)
+        table.append({"checkpoint": ck, **validation_scores(method, None, inner_test, seed, D_test, env,
+                                                            validation.ground_truth)})
+    best = choose(table, validation.objective)
     method.use_checkpoint(best)
     return {"searched": True, "kind": "checkpoint", "inner_fold": list(fold), "n_inner_train": len(inner_train),
-            "n_inner_test": len(inner_test), "objective": "mean rank of w1_ratio and pour_error_pct",
-            "table": [{**r, **{k: (None if not np.isfinite(v) else v) for k, v in r.items()
-                               if k in ("w1_ratio", "pour_error_pct")}} for r in table],
-            "chosen": table[best]["checkpoint"]}
+            "n_inner_test": len(inner_test), "objective": validation.describe(), "env": validation.env,
+            "table": _finite_or_none(table), "chosen": table[best]["checkpoint"]}
 
 
-def choose(table: Sequence[dict]) -> int:
-    """Index of the best row of ``table`` (rows with ``w1_ratio`` and ``pour_error_pct``):
-    the lowest mean rank over the two, ties broken by W1-ratio, then by order."""
-    w1 = np.array([row["w1_ratio"] for row in table], float)
-    pe = np.array([row["pour_error_pct"] for row in table], float)
+def _no_inner_fold(exc: PourDataError) -> str:
+    return (f"not tuned: {exc.args[0].split(': ', 1)[-1]}; the first candidate (the method's defaults) is "
+            "used, as for every method of this split")
+
+
+def _finite_or_none(table: list[dict]) -> list[dict]:
+    """The table as JSON can hold it: a score that is not finite (a failed candidate) is ``None``."""
+    return [{**r, **{k: (None if not np.isfinite(v) else v) for k, v in r.items()
+                     if k in ("w1_ratio", "pour_error_pct", "stopped")}} for r in table]
+
+
+def choose(table: Sequence[dict], objective: tuple[str, str] = ("w1_ratio", "pour_error_pct")) -> int:
+    """Index of the best row of ``table`` (rows with both scores of ``objective``): the
+    lowest mean rank over the two, ties broken by the first score, then by order.  Lower
+    is better, except for ``stopped`` (a fraction that should be high)."""
+    def score_of(name):
+        x = np.array([row[name] for row in table], float)
+        return -x if name == "stopped" else x
 
     def ranks(x):
         return np.argsort(np.argsort(x, kind="stable"), kind="stable").astype(float)
 
-    score = (ranks(w1) + ranks(pe)) / 2
-    return int(np.lexsort((np.arange(len(table)), w1, score))[0])
+    first, second = (score_of(name) for name in objective)
+    score = (ranks(first) + ranks(second)) / 2
+    return int(np.lexsort((np.arange(len(table)), first, score))[0])
 
 
 def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: int,
-         budget: int = TUNING_BUDGET) -> tuple[dict, dict]:
-    """Choose ``method``'s configuration on ``train`` (with its ground truth, for the
-    validation rollouts only).  Returns the parameters to fit with (the user's fixed ones
-    included) and a record of the search (JSON-able)."""
+         budget: int = TUNING_BUDGET, validation: Validation = PHYSICS_VALIDATION) -> tuple[dict, dict]:
+    """Choose ``method``'s configuration on ``train`` (with its ground truth where it has
+    one, for the validation rollouts only; see :class:`Validation`).  Returns the
+    parameters to fit with (the user's fixed ones included) and a record of the search
+    (JSON-able)."""
     cands = candidates(method, fixed, budget)
     if len(cands) == 1:
         return {**cands[0], **fixed}, {"searched": False, "budget": budget, "candidates": cands}
-    fold, inner_train, inner_test = inner_split(train, split_name)
+    try:
+        fold, inner_train, inner_test = inner_split(train, split_name)
+    except PourDataError as exc:  # a small dataset: every method keeps its defaults alike
+        return {**cands[0], **fixed}, {"searched": False, "budget": budget, "candidates": cands,
+                                       "reason": _no_inner_fold(exc)}
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
     table = []
     for cand in cands:
         row = {"params": cand}
         try:
+            env = validation.environment(inner_train, fold, inner_test, seed)
             row.update(validation_scores(get_method(method, **{**cand, **fixed}), inner_train, inner_test, seed,
-                                         D_test))
+                                         D_test, env, validation.ground_truth))
         except Exception as exc:  # a configuration that fails is scored last, not fatal
-            row.update(w1_ratio=np.inf, pour_error_pct=np.inf, error=f"{type(exc).__name__}: {exc}")
+            row.update({name: (-np.inf if name == "stopped" else np.inf) for name in validation.objective},
+                       error=f"{type(exc).__name__}: {exc}")
         table.append(row)
-    best = choose(table)
+    best = choose(table, validation.objective)
     record = {"searched": True, "budget": budget, "inner_fold": list(fold), "n_inner_train": len(inner_train),
-              "n_inner_test": len(inner_test), "objective": "mean rank of w1_ratio and pour_error_pct",
-              "table": [{**r, **{k: (None if not np.isfinite(v) else v) for k, v in r.items()
-                                 if k in ("w1_ratio", "pour_error_pct")}} for r in table],
-              "chosen": cands[best]}
+              "n_inner_test": len(inner_test), "objective": validation.describe(), "env": validation.env,
+              "table": _finite_or_none(table), "chosen": cands[best]}
     return {**cands[best], **fixed}, record

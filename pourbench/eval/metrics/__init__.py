@@ -7,13 +7,15 @@ direction, interval kind, tolerance, report order, ground truth).
 """
 
 from ._dtw import dtw, dtw_matrix, dtw_pairs
-from ._outcome import SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, out_of_range, outcome
-from ._registry import METRICS, STATISTICS, Metric, metric, report_metrics, summarise, units
+from ._outcome import (GROUND_TRUTH_FIELDS, SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending, has_ground_truth,
+                       missing_ground_truth, out_of_range, outcome, rollout_ending)
+from ._registry import METRICS, STATISTICS, Metric, metric, not_available, report_metrics, summarise, units
 from ._scores import N_BINS, bootstrap_w1_ratio, common_edges, h1_distances, histogram, histogram_scores, matrix_scores
 
 __all__ = [
     "dtw", "dtw_matrix", "dtw_pairs",
     "h1_distances", "common_edges", "histogram", "histogram_scores", "matrix_scores", "N_BINS", "bootstrap_w1_ratio",
-    "outcome", "ending", "out_of_range", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
-    "Metric", "METRICS", "STATISTICS", "metric", "report_metrics", "units", "summarise",
+    "outcome", "ending", "out_of_range", "rollout_ending", "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
+    "GROUND_TRUTH_FIELDS", "has_ground_truth", "missing_ground_truth",
+    "Metric", "METRICS", "STATISTICS", "metric", "report_metrics", "units", "summarise", "not_available",
 ]

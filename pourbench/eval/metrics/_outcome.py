@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...data import PourDataset
-from ...sim import PhysicsEnv
+from ...sim import REQUIRED_FIELDS, PhysicsEnv
 from ...units import TRACKER_HZ
 
 SUCCESS_TOLERANCE = 0.10  # relative pour error
@@ -40,6 +40,29 @@ def out_of_range(theta: np.ndarray, lengths: np.ndarray, train_max_deg: float) -
     valid = np.arange(theta.shape[1])[None, :] < np.asarray(lengths)[:, None]
     low, high = -RANGE_MARGIN_DEG[0], train_max_deg + RANGE_MARGIN_DEG[1]
     return np.any(((theta < low) | (theta > high)) & valid, axis=1)
+
+
+#: what the outcome replay needs besides the streams: the physics' description of each trial
+#: and the demonstration's poured volume (the synthetic lab's ground truth; no recording has it)
+GROUND_TRUTH_FIELDS = REQUIRED_FIELDS + ("v_poured_ml",)
+
+
+def missing_ground_truth(dataset) -> list[str]:
+    """The ground-truth fields ``dataset`` (or its metadata table) lacks; ``[]`` where the
+    physics environment and the outcome metrics can run on it."""
+    meta = getattr(dataset, "meta", dataset)
+    return [c for c in GROUND_TRUTH_FIELDS if c not in meta.columns]
+
+
+def has_ground_truth(dataset) -> bool:
+    """Whether ``dataset`` carries the synthetic lab's ground truth (see :func:`missing_ground_truth`)."""
+    return not missing_ground_truth(dataset)
+
+
+def rollout_ending(theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, train_max_deg: float) -> dict:
+    """What is measured of a rollout without any ground truth: how it ended (:func:`ending`)
+    and whether it left the range of the training demonstrations (:func:`out_of_range`)."""
+    return {**ending(theta, lengths, stopped), "out_of_range": out_of_range(theta, lengths, train_max_deg)}
 
 
 def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Metric", "METRICS", "metric", "report_metrics", "units", "summarise", "STATISTICS"]
+__all__ = ["Metric", "METRICS", "metric", "report_metrics", "units", "summarise", "not_available", "STATISTICS"]
 
 #: how a trial metric's value is computed from its per-trial values
 STATISTICS = {
@@ -126,8 +126,23 @@ def units() -> dict[str, str]:
 
 def summarise(set_scores: dict, per_trial: dict) -> dict:
     """A job's metrics: each set metric from ``set_scores``, each trial metric's statistic
-    over its values in ``per_trial`` (name -> one value per test trial)."""
+    over its values in ``per_trial`` (name -> one value per test trial).
+
+    A metric that needs the ground truth is ``None`` (not available) where ``per_trial``
+    lacks it (recorded data); any other missing metric is an error."""
     out = {}
     for m in METRICS.values():
-        out[m.name] = float(set_scores[m.name]) if m.level == "set" else m.value(per_trial[m.name])
+        if m.level == "set":
+            out[m.name] = float(set_scores[m.name])
+        elif m.name in per_trial:
+            out[m.name] = m.value(per_trial[m.name])
+        elif m.needs_ground_truth:
+            out[m.name] = None
+        else:
+            raise KeyError(f"no per-trial values of {m.name!r}")
     return out
+
+
+def not_available(metrics: dict) -> list[str]:
+    """The metrics of a job's ``metrics`` that are not available (``None``)."""
+    return [k for k, v in metrics.items() if v is None]

@@ -151,6 +151,12 @@ def load_records(paths: Iterable[str | PathLike]) -> tuple[list[JobRecord], list
     return ok, failed
 
 
+def with_metric(records: Iterable[JobRecord], metric: str) -> list[JobRecord]:
+    """The records less those that mark ``metric`` not available (``None``: the outcome
+    metrics of a job on data without the lab's ground truth)."""
+    return [r for r in records if not (metric in (r.metrics or {}) and r.metrics[metric] is None)]
+
+
 def config_id(record: JobRecord) -> str:
     """A short digest of the method configuration a record was computed with (its
     registry name and parameters): two records of one label with different configs

@@ -167,24 +167,23 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     p = out_dir / "examples.png"
     _save(fig, p)
     written.append(p)
-    # pour-error box plots
-    rows = []
-    for (m, sp), rec in chosen.items():
-        for v in rec.per_trial["pour_error_pct"]:
-            rows.append({"method": m, "split": sp, "pour error (%)": v})
-    df = pd.DataFrame(rows)
-    fig, ax = subplots(figsize=(1.3 * len(splits) + 2, 3.6))
-    sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, hue_order=methods, palette=colors, ax=ax,
-                fliersize=1, linewidth=0.7)
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set_ylim(-110, 150)
-    ax.set_xticks(np.arange(len(splits)), [SPLIT_TITLES[s].replace("unseen ", "") for s in splits],
-                  rotation=30, ha="right")
-    ax.set(xlabel="unseen", title="poured minus demonstrated volume (physics env)")
-    ax.legend(fontsize=6, ncols=2)
-    p = out_dir / "pour_error_boxplot.png"
-    _save(fig, p)
-    written.append(p)
+    # pour-error box plots (where the data's ground truth lets the outcome be measured)
+    rows = [{"method": m, "split": sp, "pour error (%)": v} for (m, sp), rec in chosen.items()
+            if "pour_error_pct" in (rec.per_trial or {}) for v in rec.per_trial["pour_error_pct"]]
+    if rows:
+        df = pd.DataFrame(rows)
+        fig, ax = subplots(figsize=(1.3 * len(splits) + 2, 3.6))
+        sns.boxplot(df, x="split", y="pour error (%)", hue="method", order=splits, hue_order=methods, palette=colors,
+                    ax=ax, fliersize=1, linewidth=0.7)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_ylim(-110, 150)
+        ax.set_xticks(np.arange(len(splits)), [SPLIT_TITLES[s].replace("unseen ", "") for s in splits],
+                      rotation=30, ha="right")
+        ax.set(xlabel="unseen", title="poured minus demonstrated volume (physics env)")
+        ax.legend(fontsize=6, ncols=2)
+        p = out_dir / "pour_error_boxplot.png"
+        _save(fig, p)
+        written.append(p)
     # every cell's 95 % interval (the report's), one panel per split
     for metric in ("w1_ratio", "pour_error_pct"):
         p = out_dir / f"forest_{metric}.png"
@@ -265,3 +264,36 @@ def plot_critical_difference(result: dict, path, title: str) -> None:
                  f"{result['friedman_p']:.2g}", fontsize=9)
     fig.tight_layout()
     save_png(fig, path, dpi=110)
+
+
+def paper_figures(records: list[JobRecord], out_dir: str | PathLike, method: str = "lstm") -> list[Path]:
+    """The paper's figures, one per split (``<out_dir>/paper__<split>.png``): the normalised
+    h1 and h2 of ``method`` (the paper's) in the first panel, each other method of the
+    records in a panel of its own, all drawn from seed 0 of the default fold (the
+    histograms the paper shows are one system's; the report's intervals carry the seeds).
+    """
+    _seaborn()
+    records = label_by_config(records)
+    chosen = _first_seed(records)
+    others = sorted({m for m, _ in chosen} - {method})
+    colors = method_colors([method] + others)
+    out_dir = Path(out_dir)
+    written = []
+    for sp in SPLITS:
+        panels = [m for m in [method] + others if (m, sp) in chosen]
+        if not panels:
+            continue
+        fig, axes = subplots(1, len(panels), figsize=(3.0 * len(panels), 2.5), squeeze=False, sharey=True)
+        for ax, m in zip(axes[0], panels):
+            _hist_axes(ax, chosen[m, sp], colors[m])
+            ax.set_title(f"{m} (the paper's)" if m == method else f"{m} (baseline)", fontsize=8,
+                         fontweight="bold" if m == method else "normal")
+            if ax is not axes[0, 0]:
+                ax.set_ylabel("")
+        axes[0, 0].legend(fontsize=6, loc="center right")
+        fig.suptitle(f"Generalizing on an {SPLIT_TITLES[sp]}", fontsize=9)
+        fig.tight_layout()
+        p = out_dir / f"paper__{sp.replace('+', '_')}.png"
+        _save(fig, p)
+        written.append(p)
+    return written

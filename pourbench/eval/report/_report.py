@@ -16,6 +16,7 @@ from ..metrics import METRICS, report_metrics
 from ..records import JobRecord, config_id, load_records
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
+from ._verdict import verdict_markdown
 
 PER_SEED_METRICS = ("stopped", "w1_ratio", "pour_error_pct")
 # every table carries an interval; jsd and ks (set-level, not bootstrapped) are in summary.csv only
@@ -35,6 +36,8 @@ def summary_frame(records: list[JobRecord]) -> pd.DataFrame:
     rows = []
     for r in records:
         for metric, value in r.metrics.items():
+            if value is None:  # not available (no ground truth): no row, never a number
+                continue
             rows.append({"method": r.method, "config": config_id(r), "split": r.split, "fold": r.fold_name,
                          "seed": r.seed, "metric": metric, "value": value,
                          "unit": r.units.get(metric, ""), "n_test": r.n_test, "n_train": r.n_train,
@@ -95,13 +98,43 @@ def per_seed_tables(df: pd.DataFrame, splits: list, records: list[JobRecord] | N
     return lines
 
 
-def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[JobRecord] | None = None) -> str:
+def _unavailable(records: list[JobRecord], metric: str) -> set:
+    """``(method, split)`` cells whose jobs could not measure ``metric`` (no ground truth)."""
+    return {(r.method, r.split) for r in records if (r.metrics or {}).get(metric, 0) is None}
+
+
+def judge_lines(records: list[JobRecord]) -> list[str]:
+    """What judged the jobs' closed loops, and which metrics are not available and why."""
+    lines = []
+    frc = [r for r in records if r.env == "frc"]
+    if frc:
+        judges = {(r.split, r.fold_name): (r.extra or {}).get("judge") or {} for r in frc}
+        mse = [j["frc_training_mse_lbf2"] for j in judges.values() if "frc_training_mse_lbf2" in j]
+        seed = next((j["frc_seed"] for j in judges.values() if "frc_seed" in j), "?")
+        lines += ["", f"Closed loop judged in the learned force environment (the paper's Alg. 2): one `frc` per "
+                  f"(split, fold), {len(judges)} in all, trained with seed {seed} on that split's training trials "
+                  "only and shared by every method"
+                  + (f"; their training error {min(mse):.3g}-{max(mse):.3g} lbf^2" if mse else "")
+                  + ".  Its force is a model's, not a measurement: a method is judged by how its rotations "
+                    "look beside the demonstrations in that simulator."]
+    missing = sorted({m for r in records for m, v in (r.metrics or {}).items() if v is None},
+                     key=list(METRICS).index)
+    if missing:
+        lines += ["", f"Not available: {', '.join(missing)}; the data has no ground truth of how much a "
+                  "pour delivers (recordings), so these cells read n/a and no number stands in for them."]
+    return lines
+
+
+def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[JobRecord] | None = None,
+                    verdict: dict | None = None) -> str:
     """``report.md``: one table per metric (methods x splits), the per-seed tables, the
-    significance section (with ``records``), then the failed jobs."""
+    significance section (with ``records``), then the failed jobs; with a ``verdict``
+    rule (``protocols/paper.toml``), the paper's verdicts beside the rule's first."""
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
-                     f"environment {df.env.iloc[0]}")
+                     f"environment {', '.join(sorted(set(df.env)))}")
+        lines += judge_lines(records or [])
         # no wall time here: a resumed run would overwrite it with its own, and the
         # report must depend on the results alone (the command prints the time)
         lines += ["", "Cells: one value per job; `mean ± 95% CI` (t) over folds and seeds where there are several; "
@@ -119,18 +152,23 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
             intervals = {m: metric_intervals(records, m) for m in REPORT_METRICS}
             tests = {m: paired_tests(records, m) for m in PER_TRIAL}
             lines += summary_markdown(records, tests)
+            if verdict:
+                lines += verdict_markdown(records, verdict)
         methods = list(dict.fromkeys(df.method))
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]
             boot = intervals.get(metric) or None
-            lines += [f"## {metric} ({sub.unit.iloc[0] if len(sub) else ''})", "",
+            lines += [f"## {metric} ({METRICS[metric].unit})", "",
                       "| method | " + " | ".join(splits) + " |", "|---" * (len(splits) + 1) + "|"]
+            unavailable = _unavailable(records or [], metric)
             for m in methods:
                 cells = []
                 for sp in splits:
                     v = sub[(sub.method == m) & (sub.split == sp)].value
-                    if boot is not None and (m, sp) in boot:
+                    if not len(v) and (m, sp) in unavailable:
+                        cells.append("n/a")
+                    elif boot is not None and (m, sp) in boot:
                         est, lo, hi = boot[m, sp]
                         cells.append(f"{est:.3g} [{lo:.3g}, {hi:.3g}]")
                     else:
@@ -148,14 +186,15 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike]) -> list[JobRecord]:
-    """Write ``summary.csv`` and ``report.md`` from the job files ``paths``; returns the
-    finished records."""
+def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike], verdict: dict | None = None
+                  ) -> list[JobRecord]:
+    """Write ``summary.csv`` and ``report.md`` from the job files ``paths`` (with the
+    ``verdict`` section where the run's protocol has a rule); returns the finished records."""
     ok, failed = load_records(paths)
     df = summary_frame(ok)
     out_dir = Path(out_dir)
     atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
-    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, ok))
+    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, ok, verdict))
     return ok
 
 

@@ -38,7 +38,7 @@ from scipy import stats
 
 from ...data import SPLITS
 from ..metrics import METRICS
-from ..records import JobRecord
+from ..records import JobRecord, with_metric
 
 # the paired tests' metrics, and those whose cells get the test-trial bootstrap (the registry says)
 PER_TRIAL = tuple(m.name for m in METRICS.values() if m.paired_test)
@@ -83,6 +83,7 @@ def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, 
     of spill, success and the rollout endings; see the module docstring): the test-trial
     bootstrap of the seed mean (folds of a split pooled by averaging their bootstraps),
     widened by the jobs' t half-width."""
+    records = with_metric(records, metric)
     groups = _grouped(records)
     by_cell = defaultdict(list)
     job_values = defaultdict(list)
@@ -128,6 +129,7 @@ def w1_intervals(records: list[JobRecord]) -> dict:
 def metric_intervals(records: list[JobRecord], metric: str) -> dict:
     """``(method, split) -> (value, low, high)`` for any metric that has intervals
     (:func:`w1_intervals` or :func:`cell_intervals`); ``{}`` for one that has none."""
+    records = with_metric(records, metric)
     kind = METRICS[metric].interval
     if kind == "w1_bootstrap":
         return w1_intervals(records)
@@ -150,6 +152,7 @@ def holm(p_values) -> np.ndarray:
 def paired_tests(records: list[JobRecord], metric: str) -> list[dict]:
     """Per split and pair of methods: Wilcoxon signed-rank on per-trial values, Holm-adjusted
     within the split.  Rows: split, a, b, median difference (a - b), p, p_holm, significant."""
+    records = with_metric(records, metric)
     groups = _grouped(records)
     per = defaultdict(dict)  # split -> method -> (trial ids, values)
     for (m, sp, fold), seeds in groups.items():
@@ -189,6 +192,7 @@ def rank_test(records: list[JobRecord], metric: str, lower_is_better: bool = Tru
     (same order), ``n_blocks``, ``friedman_p``, ``cd`` and ``cliques`` (groups of methods
     whose average ranks differ by less than ``cd``).
     """
+    records = with_metric(records, metric)
     vals = defaultdict(dict)
     for r in records:
         vals[r.split, r.fold_name].setdefault(r.method, []).append(r.metrics[metric])

@@ -44,9 +44,10 @@ def summary_markdown(records: list[JobRecord], tests: dict | None = None) -> lis
     for metric in ("pour_error_pct", "paired_dtw"):
         rows = tests[metric] if metric in tests else paired_tests(records, metric)
         n_sig[metric] = (sum(r["significant"] for r in rows), len(rows))
-    lines += [f"Per split (Wilcoxon signed-rank, Holm): {n_sig['pour_error_pct'][0]} of {n_sig['pour_error_pct'][1]} "
-              f"method pairs differ significantly in pour error and {n_sig['paired_dtw'][0]} of "
-              f"{n_sig['paired_dtw'][1]} in paired DTW.", ""]
+    parts = [f"{n_sig[m][0]} of {n_sig[m][1]} method pairs differ significantly in {label}"
+             for m, label in (("pour_error_pct", "pour error"), ("paired_dtw", "paired DTW")) if n_sig[m][1]]
+    if parts:
+        lines += ["Per split (Wilcoxon signed-rank, Holm): " + " and ".join(parts) + ".", ""]
     return lines
 
 
@@ -96,6 +97,8 @@ def significance_markdown(records: list[JobRecord], tests: dict | None = None) -
               "pairs of the split: the pairs whose difference is significant (alpha 0.05), better one first.", ""]
     for metric in ("pour_error_pct", "paired_dtw"):
         rows = tests[metric] if metric in tests else paired_tests(records, metric)
+        if not rows:  # not available (no ground truth), or a single method
+            continue
         lines += [f"### {metric}", "", "| split | significant pairs (better < worse) | unresolved pairs |",
                   "|---|---|---|"]
         for sp in [s for s in SPLITS if any(r["split"] == s for r in rows)]:
