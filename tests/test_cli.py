@@ -3,7 +3,10 @@ parameters and variants, a run file saved with the results, compare, per-job loc
 
 import dataclasses
 import json
+import os
 import shutil
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -12,7 +15,8 @@ import pytest
 from pourbench import __version__
 from pourbench.cli import main
 from pourbench.data import load, save
-from pourbench.eval import build_config, read_job
+from pourbench.cli import name_list
+from pourbench.eval import JobRecord, build_config, read_job, write_job
 from tests.fakes import run_config
 
 
@@ -40,7 +44,7 @@ def _exit_code(argv) -> int:
     (["run", "--folds", "some"], "unknown fold mode 'some'; accepted: default, all, or a number K >= 1"),
     (["run", "--folds", "0"], "unknown fold mode 0"),
     (["run", "--device", "tpu"], "unknown device 'tpu'; accepted: cpu, cuda"),
-    (["robustness", "--lab-seeds", "1"], "at least two lab draws"),
+    (["robustness", "--lab-seeds", "1"], "at least two different lab draws"),
     (["robustness", "--lab-seeds", "1,x"], "--lab-seeds: expected comma-separated whole numbers"),
     (["robustness", "--config", "no/such.toml"], "no/such.toml"),
     (["robustness", "--jobs", "0"], "--jobs must be >= 1"),
@@ -57,6 +61,22 @@ def _exit_code(argv) -> int:
      "parameter weights_fit='bogus' is not accepted; accepted: one of 'lsq', 'lwr'"),
     (["run", "--methods", "lstm", "--set", "lstm.epochs={vel = -1}"], "parameter epochs={'vel': -1} is not accepted"),
     (["compare", "no/such/a", "no/such/b"], "no such results directory"),
+    # an empty list never means "everything"
+    (["run", "--methods", ""], "--methods '' names nothing"),
+    (["run", "--methods", ","], "--methods ',' names nothing"),
+    (["run", "--splits", ""], "--splits '' names nothing"),
+    (["robustness", "--methods", ","], "--methods ',' names nothing"),
+    # a --set value that looks like TOML and is not
+    (["run", "--methods", "dmp", "--set", "dmp.n_basis=[1,"], "--set value '[1,' is not valid TOML"),
+    (["run", "--methods", "dmp", "--set", 'dmp.weights_fit="lsq'], "is not valid TOML"),
+    # numbers out of range, before any work
+    (["data", "generate", "--out", "x.npz", "--n-trials", "0"], "--n-trials must be >= 1, got 0"),
+    (["data", "generate", "--out", "x.npz", "--n-trials", "-5"], "--n-trials must be >= 1, got -5"),
+    (["data", "generate", "--out", "x.npz", "--seed", "-1"], "--seed must be >= 0, got -1"),
+    (["run", "--lab-seed", "-1", "--methods", "mean"], "lab seed must be a whole number >= 0"),
+    (["robustness", "--metric", "bogus"], "unknown metric 'bogus'; accepted: w1, w1_ratio"),
+    (["robustness", "--lab-seeds", "0,0"], "at least two different lab draws"),
+    (["robustness", "--lab-seeds", "0,-1"], "a lab seed is a whole number >= 0"),
 ])
 def test_usage_errors_are_one_line_and_exit_2_before_any_work(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -66,6 +86,122 @@ def test_usage_errors_are_one_line_and_exit_2_before_any_work(argv, message, cap
     assert "Traceback" not in err
     # found before any work: a run that had started would have written its dataset.npz
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "--methods", "mean", "--out", "{file}"], "--out {file}: is a file, not a directory"),
+    (["run", "--methods", "mean", "--out", "{file}/sub"], "is a file, so no directory can be made under it"),
+    (["run", "--methods", "mean", "--out", "{ro}/r"], "{ro} is not writable"),
+    (["run", "--methods", "mean", "--out", "ok", "--figures", "{file}"], "--figures {file}: is a file"),
+    (["figures", "{results}", "--out", "{ro}/figs"], "{ro} is not writable"),
+    (["data", "generate", "--out", "{file}/x.npz"], "is a file, so no directory can be made under it"),
+    (["data", "describe", "--plot", "{file}/card.png"], "--plot {file}/card.png"),
+    (["data", "describe", "--json", "{ro}"], "--json {ro}: is a directory, not a file"),
+    (["data", "ingest", "{results}", "--out", "{file}/x.npz"], "is a file, so no directory"),
+])
+def test_output_places_are_checked_before_any_work(argv, message, tmp_path, capsys, monkeypatch):
+    if os.geteuid() == 0 and "{ro}" in " ".join(argv) + message:
+        pytest.skip("root writes into read-only folders")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    results = tmp_path / "res"
+    (results / "jobs").mkdir(parents=True)
+    write_job(JobRecord(key="k", status="ok", method="m", split="cup", fold=["f"], seed=0, env="physics",
+                        preset="default", metrics={"w1_ratio": 0.5}), results / "jobs" / "m__cup__f__s0__k.json")
+    places = {"file": "afile", "ro": str(ro), "results": str(results)}
+    argv = [a.format(**places) for a in argv]
+    try:
+        assert _exit_code(argv) == 2
+    finally:
+        ro.chmod(0o755)
+    err = capsys.readouterr().err
+    assert err.startswith("pourbench: error: ") and message.format(**places) in err and err.count("\n") == 1, err
+    assert not (tmp_path / "ok").exists() and not (tmp_path / "results").exists()
+
+
+def test_repeated_names_run_once_with_a_note(capsys):
+    cfg_methods = name_list("mean,knn,mean", "--methods")
+    assert cfg_methods == ["mean", "knn"]
+    assert "pourbench: note: --methods lists mean more than once; each runs once" in capsys.readouterr().err
+    assert name_list(None, "--splits") is None
+
+
+def test_a_plugin_that_cannot_be_imported_is_a_usage_error(monkeypatch, capsys, tmp_path):
+    from pourbench.methods import BUILTINS, get_method_class
+
+    def broken(name):
+        if name == "broken":
+            raise ImportError("No module named 'broken_pkg'")
+        return get_method_class(name)
+
+    # the registry as a run file's check sees it: one installed plugin whose import fails
+    monkeypatch.setattr("pourbench.eval.harness._runfile.available_methods", lambda: list(BUILTINS) + ["broken"])
+    monkeypatch.setattr("pourbench.eval.harness._runfile.get_method_class", broken)
+    assert main(["run", "--methods", "broken", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "method 'broken' (a plugin) cannot be imported: No module named 'broken_pkg'" in err
+    assert err.count("\n") == 1 and not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("argv", [["run", "--methods", ","], ["run", "--methods", "dmp", "--set", "dmp.n_basis=[1,"],
+                                  ["data", "generate", "--out", "x.npz", "--n-trials", "0"],
+                                  ["robustness", "--metric", "bogus"]])
+def test_usage_errors_import_no_torch(argv, tmp_path):
+    code = ("import sys; from pourbench.cli import main; rc = main(sys.argv[1:]); "
+            "sys.exit(rc if 'torch' not in sys.modules else 99)")
+    done = subprocess.run([sys.executable, "-c", code, *argv], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+
+
+def test_a_record_with_a_non_numeric_metric_is_named_and_left_out(data, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+                 str(out), "--quiet"]) == 0
+    p = next(out.glob("jobs/knn__*.json"))
+    rec = json.loads(p.read_text())
+    rec["metrics"]["w1_ratio"] = "abc"
+    p.write_text(json.dumps(rec))
+    capsys.readouterr()
+    assert main(["figures", str(out), "--out", str(tmp_path / "figs")]) == 0
+    err = capsys.readouterr().err
+    assert f"corrupt result file {p}: metric 'w1_ratio' is 'abc', not a number; left out" in err
+    assert main(["compare", str(out), str(out)]) == 0
+    assert "not a number; left out" in capsys.readouterr().err
+    # the run sets it aside and computes it again
+    assert main(["run", "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+                 str(out), "--quiet"]) == 0
+    assert "1 corrupt result file(s) were recomputed" in capsys.readouterr().out
+    assert read_job(p).metrics["w1_ratio"] != "abc"
+
+
+def test_compare_names_every_differing_cell_and_the_reference_by_its_path(data, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+                 str(out), "--quiet"]) == 0
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    p = next(copy.glob("jobs/mean__*.json"))
+    rec = json.loads(p.read_text())
+    before = rec["metrics"]["paired_dtw"]
+    rec["metrics"]["paired_dtw"] = before + 1.0
+    p.write_text(json.dumps(rec))
+    capsys.readouterr()
+    assert main(["compare", str(copy), str(out)]) == 1
+    text = capsys.readouterr().out
+    assert f"| mean | cup | cup3 | 0 | paired_dtw | {before + 1.0:.6g} | {before:.6g} | 1 |" in text
+    assert "does not reproduce: paired_dtw differs by 1 (tolerance 0.05)" in text
+    # no job in common: a line that says so, not a traceback; and the reference is named by its path
+    other = tmp_path / "other"
+    assert main(["run", "--methods", "knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+                 str(other), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(other), str(out)]) == 1
+    text = capsys.readouterr().out
+    assert f"no job in common with {out}" in text and f"of {out} are missing from {other}" in text
 
 
 def test_a_variant_may_not_take_a_methods_name(tmp_path, capsys):
@@ -152,6 +288,10 @@ def test_two_runs_on_one_directory_compute_each_job_once(data, tmp_path, monkeyp
     for t in threads:
         t.join()
     assert all(r.ok for r in reports) and Spy.fits == 2  # two jobs, each fitted once
+    # the counts are true: between them the runs computed each job once, and each says
+    # which of its jobs the other computed
+    assert sum(len(r.done) for r in reports) == 2
+    assert sorted(len(r.done) + len(r.taken) + len(r.skipped) for r in reports) == [2, 2]
 
 
 def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_dataset, tmp_path, monkeypatch):

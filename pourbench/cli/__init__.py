@@ -2,7 +2,8 @@
 
 Exit codes: 0 success; 1 some jobs failed (each is listed; the others completed), or
 ``compare`` found a difference beyond its tolerance; 2 a usage or input error (one line
-``pourbench: error: ...``, found before any expensive work starts).
+``pourbench: error: ...``, found before any expensive work starts); 130 interrupted
+(Ctrl-C: one line saying what was kept; finished jobs are complete records).
 """
 
 from __future__ import annotations
@@ -12,12 +13,17 @@ import json
 import sys
 from pathlib import Path
 
+from ._checks import name_list
+
 
 def _limits(args):
     """The data limits with the ``--limit NAME=LO,HI`` items applied."""
     from ..data import parse_limit_items
 
     return parse_limit_items(args.limit or [])
+
+
+__all__ = ["main", "build_parser", "name_list"]
 
 
 def _load_dataset(path, seed=0, lab="v2", limits=None):
@@ -39,7 +45,13 @@ def _load_dataset(path, seed=0, lab="v2", limits=None):
 def _cmd_data_generate(args):
     from ..data import save, write_raw_dir
     from ..lab import simulate_lab
+    from ._checks import at_least, writable_dir, writable_file
 
+    at_least(args.n_trials, 1, "--n-trials")
+    at_least(args.seed, 0, "--seed")
+    writable_file(args.out, "--out")
+    if args.raw:
+        writable_dir(args.raw_out or Path(args.out).with_suffix("").as_posix() + "_raw", "--raw-out")
     ds, raws = simulate_lab(n_trials=args.n_trials, seed=args.seed, keep_raw=args.raw, lab=args.lab)
     out = save(ds, args.out)
     print(f"wrote {out} ({len(ds)} trials, lab {ds.lab}, hash {ds.content_hash()})")
@@ -54,6 +66,11 @@ def _cmd_data_describe(args):
     from .._utils import atomic_write_text
     from ..eval.card import card_stats, format_card, plot_card
 
+    from ._checks import writable_file
+
+    for option, value in (("--plot", args.plot), ("--json", args.json)):
+        if value:
+            writable_file(value, option)
     limits = _limits(args)
     ds = _load_dataset(args.path, args.seed, args.lab, limits)
     stats, seconds, peak = card_stats(ds, limits)
@@ -69,7 +86,9 @@ def _cmd_data_describe(args):
 
 def _cmd_data_ingest(args):
     from ..data import ingest_dir, save
+    from ._checks import writable_file
 
+    writable_file(args.out, "--out")
     ds = ingest_dir(args.raw_dir, limits=_limits(args))
     out = save(ds, args.out)
     print(f"ingested {len(ds)} trials from {args.raw_dir} into {out}")
@@ -161,16 +180,20 @@ def _configure_logging(quiet: bool) -> None:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    _configure_logging(bool(getattr(args, "quiet", False)))
-    from ..data import PourDataError
-    from ..eval import UsageError
-
     try:
-        return int(args.func(args) or 0)
-    except (PourDataError, UsageError) as exc:
-        print(f"pourbench: error: {exc}", file=sys.stderr)
-        return 2
+        args = build_parser().parse_args(argv)
+        _configure_logging(bool(getattr(args, "quiet", False)))
+        from ..data import PourDataError
+        from ..eval import UsageError
+
+        try:
+            return int(args.func(args) or 0)
+        except (PourDataError, UsageError) as exc:
+            print(f"pourbench: error: {exc}", file=sys.stderr)
+            return 2
+    except KeyboardInterrupt as exc:  # Ctrl-C: one line, no traceback (results are written atomically)
+        print(f"\npourbench: interrupted{': ' + str(exc) if str(exc) else ''}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,32 +13,34 @@ from pathlib import Path
 
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
+from ._checks import Interrupted, at_least, name_list, note, writable_dir
 from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, build_config, run_benchmark
 from ..eval.records import job_files, label_by_config, load_records
 from ..eval.report import compare_results, make_figures, time_breakdown
 
 
-def _csv(value):
-    return [v.strip() for v in value.split(",") if v.strip()]
-
-
 def _cmd_run(args):
-    cfg = build_config(methods=_csv(args.methods) if args.methods else None, sets=args.set, run_file=args.config,
-                       splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
+    cfg = build_config(methods=name_list(args.methods, "--methods"), sets=args.set, run_file=args.config,
+                       splits=name_list(args.splits, "--splits"), folds=args.folds, seeds=args.seeds,
                        preset=args.preset, env=args.env, tune=False if args.no_tune else None,
                        device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit)
-    if args.jobs < 1:
-        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
-    out = args.out or str(DEFAULT_OUT.parent / args.name)
+    at_least(args.jobs, 1, "--jobs")
+    out = str(writable_dir(args.out or DEFAULT_OUT.parent / args.name, "--out"))
+    if args.figures:
+        writable_dir(args.figures, "--figures")
     if args.profile:
         import cProfile
         import pstats
 
         prof = cProfile.Profile()
         prof.enable()
-    report = run_benchmark(cfg, out_dir=out, jobs=args.jobs, backend=args.backend,
-                           scheduler=args.scheduler, force=args.force, progress=not args.quiet,
-                           figures_dir=args.figures, reuse=tuple(args.reuse))
+    try:
+        report = run_benchmark(cfg, out_dir=out, jobs=args.jobs, backend=args.backend,
+                               scheduler=args.scheduler, force=args.force, progress=not args.quiet,
+                               figures_dir=args.figures, reuse=tuple(args.reuse))
+    except KeyboardInterrupt:
+        n = len(load_records(job_files(out))[0]) if Path(out).is_dir() else 0
+        raise Interrupted(f"{n} finished job(s) are kept in {out}; run again to resume") from None
     if args.profile:
         prof.disable()
         stats_path = Path(out) / "profile.txt"
@@ -51,9 +53,11 @@ def _cmd_run(args):
         atomic_write_text(Path(out) / "time_breakdown.md", table)
         print(table)
         print(f"cProfile of the parent process (use --jobs 1 to include the jobs' own calls): {stats_path}")
-    for note in report.notes:
-        print(f"pourbench: note: {note}")
+    for text in report.notes:
+        note(text)
     reused = f", {len(report.reused)} taken from {', '.join(args.reuse)}" if report.reused else ""
+    if report.taken:
+        reused += f", {len(report.taken)} computed meanwhile by another run on {out}"
     print(f"\n{len(report.done)} job(s) run, {len(report.skipped)} already done{reused}, "
           f"{len(report.failed)} failed, in {report.wall_s:.0f} s -> {out}/report.md")
     if not args.figures:
@@ -71,7 +75,10 @@ def _cmd_run(args):
 def _finished_records(results):
     if not Path(results).is_dir():
         raise UsageError(f"{results}: no such results directory")
-    records, _ = load_records(job_files(results))
+    corrupt = []
+    records, _ = load_records(job_files(results), corrupt)
+    for message in corrupt:
+        note(f"{message}; left out")
     if not records:
         raise UsageError(f"no finished job files in {Path(results) / 'jobs'}")
     return records
@@ -79,11 +86,10 @@ def _finished_records(results):
 
 def _cmd_figures(args):
     records = _finished_records(args.results)
-    out = args.out or str(Path(args.results) / "figures")
+    out = str(writable_dir(args.out or Path(args.results) / "figures", "--out"))
     split = sorted({r.method for r in label_by_config(records)} - {r.method for r in records})
     if split:
-        print("pourbench: note: a method ran with several configurations in this folder; drawn apart as "
-              + ", ".join(split))
+        note("a method ran with several configurations in this folder; drawn apart as " + ", ".join(split))
     paths = make_figures(records, out)
     print(f"wrote {len(paths)} figures to {out}/")
     return 0
@@ -105,17 +111,25 @@ def _cmd_robustness(args):
     from ..eval.harness import run_robustness
     from ..eval.report import robustness_markdown
 
+    from ..eval.metrics import METRICS
+
     try:
-        seeds = [int(x) for x in _csv(args.lab_seeds)]
+        seeds = list(dict.fromkeys(int(x) for x in args.lab_seeds.split(",") if x.strip()))
     except ValueError:
         raise UsageError(f"--lab-seeds: expected comma-separated whole numbers, got {args.lab_seeds!r}") from None
     if len(seeds) < 2:
-        raise UsageError("--lab-seeds: at least two lab draws are needed to compare rankings")
-    cfg = build_config(methods=_csv(args.methods) if args.methods else None, run_file=args.config,
-                       splits=_csv(args.splits) if args.splits else None, folds=args.folds, seeds=args.seeds,
+        raise UsageError("--lab-seeds: at least two different lab draws are needed to compare rankings")
+    if min(seeds) < 0:
+        raise UsageError(f"--lab-seeds: a lab seed is a whole number >= 0, got {min(seeds)}")
+    if args.metric not in METRICS:
+        raise UsageError(f"unknown metric {args.metric!r}; accepted: {', '.join(METRICS)}")
+    cfg = build_config(methods=name_list(args.methods, "--methods"), run_file=args.config,
+                       splits=name_list(args.splits, "--splits"), folds=args.folds, seeds=args.seeds,
                        tune=False if args.no_tune else None)
-    if args.jobs < 1:
-        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    at_least(args.jobs, 1, "--jobs")
+    writable_dir(args.out, "--out")
+    if args.figures:
+        writable_dir(args.figures, "--figures")
     Path(args.out).mkdir(parents=True, exist_ok=True)
     cfg.write(args.out)
     metrics = list(dict.fromkeys([args.metric, "w1_ratio", "pour_error_pct"]))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import threading
 import time
 import traceback
 from collections.abc import Sequence
@@ -91,11 +93,48 @@ def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
     return params, record
 
 
+PARENT_PID_VARIABLE = "POURBENCH_PARENT_PID"
+_watching = False
+
+
+def exit_with_parent(poll_s: float = 0.5) -> bool:
+    """In a worker process, end it soon after the run that started it dies (a kill -9 of
+    the parent leaves loky and local-Dask workers orphaned, finishing queued jobs).
+
+    The run puts its pid in ``POURBENCH_PARENT_PID``; a daemon thread checks every
+    ``poll_s`` that it lives and exits the worker when it does not (or when the worker was
+    reparented).  Nothing happens in the run's own process (``jobs=1``).  Returns whether
+    the watch started."""
+    global _watching
+    parent = os.environ.get(PARENT_PID_VARIABLE, "")
+    if _watching or not parent.isdigit() or int(parent) == os.getpid():
+        return False
+    parent, first_ppid = int(parent), os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(poll_s)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+            if first_ppid == parent and os.getppid() != parent:  # reparented: the run is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="pourbench-exit-with-parent", daemon=True).start()
+    _watching = True
+    return True
+
+
 def _configure_worker(n):
-    """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``)."""
+    """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``),
+    and the watch that ends it with its run."""
     import numba
     import torch
 
+    exit_with_parent()
     retain_freed_memory()
     torch.set_num_threads(max(1, n))
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
@@ -122,8 +161,8 @@ def run_job(spec: JobSpec, wait: bool = True) -> dict:
                 done = read_job(spec.path)
             except ValueError:
                 done = None
-            if done is not None and done.ok:
-                return {"path": str(spec.path), "status": "ok", "error": None}
+            if done is not None and done.ok:  # another run on this folder computed it meanwhile
+                return {"path": str(spec.path), "status": "taken", "error": None}
         return _run_job(spec)
     finally:
         lock.release()

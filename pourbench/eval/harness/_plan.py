@@ -120,6 +120,8 @@ def runnable_folds(dataset: PourDataset, split_name: str, fold_mode) -> tuple[li
             continue
         kept.append(tuple(fold))
     if fold_mode not in ("default", "all"):
+        if int(fold_mode) > len(kept):
+            notes.append(f"{split_name} has {len(kept)} runnable fold(s); --folds {fold_mode} runs all {len(kept)}")
         kept = spread_folds(kept, tuple(default_fold(split_name, dataset)), int(fold_mode))
     return kept, notes
 

@@ -16,7 +16,7 @@ from ...data import PourDataError, PourDataset, load, save
 from ...lab import lab_fingerprint, synthetic_dataset
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
-from ._jobs import demo_dtw_matrix, register_dataset, run_job
+from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, register_dataset, run_job
 from ._judge import resolve_env
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
 from ._runfile import RunConfig
@@ -28,12 +28,15 @@ DEFAULT_OUT = Path("results") / "local" / "default"  # git-ignored: a run never 
 @dataclass
 class RunReport:
     """What a run did: the jobs it computed (``done``), took finished from this folder or
-    another (``skipped``, ``reused``), that failed, and the corrupt records it recomputed."""
+    another (``skipped``, ``reused``), took from another run on this folder that computed
+    them while this one waited (``taken``), that failed, and the corrupt records it
+    recomputed."""
 
     out_dir: Path
     done: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
     reused: list = field(default_factory=list)  # finished records of another results folder
+    taken: list = field(default_factory=list)  # computed by another run on this folder while this one waited
     failed: list = field(default_factory=list)
     corrupt: list = field(default_factory=list)
     notes: list = field(default_factory=list)  # folds skipped, and why
@@ -46,7 +49,7 @@ class RunReport:
 
     def record_paths(self) -> list[str]:
         """Every finished record of the run, wherever it lies."""
-        return [d["path"] for d in self.done] + list(self.skipped) + list(self.reused)
+        return [d["path"] for d in self.done] + list(self.skipped) + list(self.reused) + list(self.taken)
 
 
 def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int = 0,
@@ -180,6 +183,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
         demo_dtw_matrix(out, ds, sp, fold, dataset_hash, n_jobs=os.cpu_count())
     phases["test_dtw_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
+    os.environ[PARENT_PID_VARIABLE] = str(os.getpid())  # workers end when this process dies
     bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
     # first pass: jobs another run on this directory holds are left to it; then wait for those
     by_path = {str(s.path): s for s in pending}
@@ -189,7 +193,10 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
             if res["status"] == "busy":
                 busy.append(by_path[res["path"]])
                 continue
-            (report.failed if res["status"] != "ok" else report.done).append(res)
+            if res["status"] == "taken":
+                report.taken.append(res["path"])
+            else:
+                (report.failed if res["status"] != "ok" else report.done).append(res)
             bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
             bar.update()
     bar.close()

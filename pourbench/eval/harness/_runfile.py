@@ -46,7 +46,8 @@ from pathlib import Path
 
 from ..._utils import atomic_write_text
 from ...data import SPLITS
-from ...methods import PRESETS, InvalidParameterError, available_methods, default_methods, get_method_class
+from ...methods import (BUILTINS, PRESETS, InvalidParameterError, available_methods, default_methods,
+                        get_method_class)
 
 FOLD_MODES = ("default", "all")
 ENVS = ("auto", "physics", "frc")
@@ -93,6 +94,12 @@ class RunConfig:
         split, fold mode, environment, preset or device; a parameter its method does not
         declare or accept; a variant named like a method).  Returns ``self``."""
         known = available_methods()
+        for base in dict.fromkeys(self.base(label) for label in self.methods):
+            if base in known and base not in BUILTINS:  # a plugin: import it now, not inside a job
+                try:
+                    get_method_class(base)
+                except ImportError as exc:
+                    raise UsageError(f"method {base!r} (a plugin) cannot be imported: {exc}") from None
         for label, base in self.variants.items():
             _check_choice("method", base, known)
             if label in known:
@@ -202,7 +209,10 @@ def parse_value(text: str):
     ``[1, 2]``), else the text itself as a string."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except tomllib.TOMLDecodeError as exc:
+        # a table, an array or a quoted string that does not parse is a typo, not a word
+        if text.strip()[:1] in ('[', '{', '"', "'"):
+            raise UsageError(f"--set value {text!r} is not valid TOML ({exc})") from None
         return text
 
 

@@ -101,6 +101,10 @@ class JobRecord:
         rec = cls(**{k: v for k, v in d.items() if k in names})
         if rec.status == "ok" and not isinstance(rec.metrics, dict):
             raise ValueError(f"corrupt result file {source}: no metrics")
+        for name, value in (rec.metrics or {}).items():
+            # a number, or None where a metric is not available (no ground truth)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+                raise ValueError(f"corrupt result file {source}: metric {name!r} is {value!r}, not a number")
         return rec
 
 
@@ -136,8 +140,11 @@ def job_files(results_dir: str | PathLike) -> list[Path]:
     return sorted((Path(results_dir) / "jobs").glob("*.json"))
 
 
-def load_records(paths: Iterable[str | PathLike]) -> tuple[list[JobRecord], list[JobRecord]]:
-    """The finished (ok) and failed records among ``paths``; missing or corrupt files are left out."""
+def load_records(paths: Iterable[str | PathLike], corrupt: list | None = None
+                 ) -> tuple[list[JobRecord], list[JobRecord]]:
+    """The finished (ok) and failed records among ``paths``; missing or corrupt files are
+    left out, and each corrupt one's message (naming the file) is appended to ``corrupt``
+    where the caller passes a list, so that it can say so."""
     ok, failed = [], []
     for p in paths:
         p = Path(p)
@@ -145,7 +152,9 @@ def load_records(paths: Iterable[str | PathLike]) -> tuple[list[JobRecord], list
             continue
         try:
             rec = read_job(p)
-        except ValueError:
+        except ValueError as exc:
+            if corrupt is not None:
+                corrupt.append(str(exc))
             continue
         (ok if rec.ok else failed).append(rec)
     return ok, failed

@@ -2,6 +2,8 @@
 
 Job files of the two results directories are matched on (method label, configuration,
 split, fold, seed): records of another configuration of the same method never match.
+Every value beyond its tolerance is named (method label, split, fold, seed, metric, both
+values), and so is any difference of the two runs' setups (dataset, environment, version).
 On one machine every computation is deterministic for its seeds, so the values agree
 exactly; on another CPU, floating point can move a closed-loop rollout (most of all the
 LSTM's, whose closed loop amplifies the last bits of its inputs), so each metric has a
@@ -11,7 +13,7 @@ tolerance reproduces; the count of exact matches is reported beside it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from os import PathLike
 
 import numpy as np
@@ -33,13 +35,17 @@ class Comparison:
     extra: list  # in the run but not in the reference
     reference: str = "the reference"  # its path, as the summary names it
     common_only: bool = False  # judged on the jobs both hold (a partial run)
+    cells: list = field(default_factory=list)  # every value beyond its tolerance: dicts, worst first
+    differences: list = field(default_factory=list)  # what differs between the two runs' setups (data, env)
+    run: str = "the run"
 
     @property
     def reproduces(self) -> bool:
         return (self.common_only or not self.missing) and bool(len(self.table)) and bool(self.table.within.all())
 
     def summary_line(self) -> str:
-        n, exact = int(self.table.n.sum()), int(self.table.exact.sum())
+        n = int(self.table.n.sum()) if len(self.table) else 0
+        exact = int(self.table.exact.sum()) if len(self.table) else 0
         if self.reproduces:
             part = f", on the {n} values of the jobs both hold" if self.common_only and self.missing else ""
             return f"reproduces {self.reference} ({n} values: {exact} exactly, all within tolerance{part})"
@@ -47,8 +53,8 @@ class Comparison:
         if not len(self.table):
             parts.append(f"no job in common with {self.reference}")
         if self.missing and not self.common_only:
-            parts.append(f"{len(self.missing)} job(s) of the reference are missing")
-        bad = self.table[~self.table.within]
+            parts.append(f"{len(self.missing)} job(s) of {self.reference} are missing from {self.run}")
+        bad = self.table[~self.table.within] if len(self.table) else self.table
         parts += [f"{r.metric} differs by {r.max_abs_diff:.3g} (tolerance {r.tolerance:g})" for r in bad.itertuples()]
         return "does not reproduce: " + "; ".join(parts)
 
@@ -57,7 +63,32 @@ class Comparison:
         for r in self.table.itertuples():
             lines.append(f"| {r.metric} | {r.n} | {r.exact} | {r.max_abs_diff:.3g} | {r.tolerance:g} | "
                          f"{'yes' if r.within else 'NO'} |")
+        if self.differences:
+            lines += ["", "Setups differ: " + "; ".join(self.differences)]
+        if self.cells:
+            lines += ["", f"Values beyond their tolerance ({len(self.cells)}; {self.run} against {self.reference}):",
+                      "", "| method | split | fold | seed | metric | run | reference | difference |",
+                      "|---|---|---|---|---|---|---|---|"]
+            for c in self.cells:
+                lines.append(f"| {c['method']} | {c['split']} | {c['fold']} | {c['seed']} | {c['metric']} | "
+                             f"{_fmt(c['run'])} | {_fmt(c['reference'])} | {_fmt(c['diff'])} |")
         return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{v:.6g}"
+
+
+def _setup_differences(run: pd.DataFrame, ref: pd.DataFrame, run_dir, reference_dir) -> list[str]:
+    """The columns of the two runs' job tables that should agree for a comparison to mean
+    anything (the data, the environment, the version), where they do not."""
+    out = []
+    for column, what in (("dataset_hash", "dataset"), ("env", "environment"), ("version", "pourbench version")):
+        a, b = sorted(set(run[column])), sorted(set(ref[column]))
+        if a != b:
+            out.append(f"{what} {', '.join(map(str, a))} in {run_dir} against {', '.join(map(str, b))} in "
+                       f"{reference_dir}")
+    return out
 
 
 def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, common_only: bool = False) -> Comparison:
@@ -75,6 +106,7 @@ def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, comm
     m = ref.merge(run, on=KEYS, suffixes=("_ref", "_run"))
     m["diff"] = (m.value_run - m.value_ref).abs()
     m.loc[m.value_run.isna() & m.value_ref.isna(), "diff"] = 0.0
+    m["tolerance"] = [TOLERANCES.get(k, DEFAULT_TOLERANCE) for k in m.metric]
     rows = []
     for metric, g in m.groupby("metric", sort=False):
         tol = TOLERANCES.get(metric, DEFAULT_TOLERANCE)
@@ -82,4 +114,8 @@ def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, comm
         rows.append({"metric": metric, "n": len(g), "exact": int((g["diff"] == 0).sum()), "max_abs_diff": worst,
                      "tolerance": tol, "within": bool(worst <= tol)})
     table = pd.DataFrame(rows, columns=["metric", "n", "exact", "max_abs_diff", "tolerance", "within"])
-    return Comparison(table, sorted(ref_jobs - run_jobs), sorted(run_jobs - ref_jobs), str(reference_dir), common_only)
+    beyond = m[~(m["diff"] <= m["tolerance"])].sort_values("diff", ascending=False)
+    cells = [{"method": r.method, "split": r.split, "fold": r.fold, "seed": int(r.seed), "metric": r.metric,
+              "run": r.value_run, "reference": r.value_ref, "diff": r.diff} for r in beyond.itertuples()]
+    return Comparison(table, sorted(ref_jobs - run_jobs), sorted(run_jobs - ref_jobs), str(reference_dir), common_only,
+                      cells, _setup_differences(run, ref, run_dir, reference_dir), str(run_dir))
