@@ -44,10 +44,12 @@ def summary_markdown(records: list[JobRecord], tests: dict | None = None) -> lis
     for metric in ("pour_error_pct", "paired_dtw"):
         rows = tests[metric] if metric in tests else paired_tests(records, metric)
         n_sig[metric] = (sum(r["significant"] for r in rows), len(rows))
-    parts = [f"{n_sig[m][0]} of {n_sig[m][1]} method pairs differ significantly in {label}"
+    parts = [(f"{n_sig[m][0]} of {n_sig[m][1]}", label)
              for m, label in (("pour_error_pct", "pour error"), ("paired_dtw", "paired DTW")) if n_sig[m][1]]
-    if parts:
-        lines += ["Per split (Wilcoxon signed-rank, Holm): " + " and ".join(parts) + ".", ""]
+    if parts:  # (pour error is not available on recordings)
+        text = " and ".join(f"{count} {'method pairs differ significantly ' if i == 0 else ''}in {label}"
+                            for i, (count, label) in enumerate(parts))
+        lines += [f"Per split (Wilcoxon signed-rank, Holm): {text}.", ""]
     return lines
 
 
