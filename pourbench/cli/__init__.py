@@ -29,17 +29,12 @@ __all__ = ["main", "build_parser", "name_list"]
 def _load_dataset(path, seed=0, lab="v2", limits=None):
     """``path`` loaded and checked against ``limits`` (default: the defaults), or the
     synthetic lab's dataset when ``path`` is ``None``."""
-    from ..data import DEFAULT_LIMITS, PourDataError, load
+    from ..data import DEFAULT_LIMITS, load
     from ..lab import synthetic_dataset
 
     if path is None:
         return synthetic_dataset(seed=seed, lab=lab)
-    try:
-        return load(path, limits=DEFAULT_LIMITS if limits is None else limits)
-    except PourDataError:
-        raise
-    except Exception as exc:  # a file that is not what its suffix says
-        raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=path) from None
+    return load(path, limits=DEFAULT_LIMITS if limits is None else limits)
 
 
 def _cmd_data_generate(args):

@@ -232,6 +232,15 @@ def load(path: str | PathLike, limits: DataLimits | None = DEFAULT_LIMITS) -> Po
     path = Path(path)
     if not path.exists():
         raise PourDataError("no such file or directory", file=path)
+    try:
+        return _load_checked(path, limits)
+    except PourDataError:
+        raise
+    except Exception as exc:  # a file that is not what its suffix says
+        raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=path) from None
+
+
+def _load_checked(path: Path, limits: DataLimits | None) -> PourDataset:
     if path.is_dir():
         if (path / "ft").is_dir() and (path / "trials.csv").exists():
             return ingest_dir(path, limits)

@@ -64,12 +64,7 @@ def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int =
     limits = limits if limits is not None else DataLimits()
     if data is not None:
         path = Path(data).resolve()
-        try:
-            return path, load(path, limits=limits)
-        except PourDataError:
-            raise
-        except Exception as exc:  # a file that is not what its suffix says
-            raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=data) from None
+        return path, load(path, limits=limits)
     out.mkdir(parents=True, exist_ok=True)
     ds_path = (out / "dataset.npz").resolve()
     key_path = out / "dataset.key"

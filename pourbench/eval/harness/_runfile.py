@@ -268,20 +268,18 @@ def _data_table(table, run_file) -> tuple[str | None, str | None]:
 
 
 def _limit_items(items) -> dict:
-    """``--limit NAME=LO,HI`` strings as ``{NAME: [LO, HI]}`` (the names and ranges are
-    checked by :class:`~pourbench.data.DataLimits`, in :meth:`RunConfig.check`)."""
-    out = {}
-    for item in items:
-        name, eq, value = item.partition("=")
-        try:
-            lo, hi = (float(v) for v in value.split(","))
-        except ValueError:
-            raise UsageError(f"--limit {item!r}: expected NAME=LO,HI with two numbers, e.g. theta_deg=-90,270") \
-                from None
-        if not eq or not name.strip():
-            raise UsageError(f"--limit {item!r}: expected NAME=LO,HI, e.g. theta_deg=-90,270")
-        out[name.strip()] = [lo, hi]
-    return out
+    """``--limit NAME=LO,HI`` strings (parsed and checked by
+    :func:`~pourbench.data.parse_limit_items`) as ``{NAME: [LO, HI]}``, the ranges they change."""
+    from ...data import DEFAULT_LIMITS, DataLimits, PourDataError, parse_limit_items
+
+    if not items:
+        return {}
+    try:
+        limits = parse_limit_items(items)
+    except PourDataError as exc:
+        raise UsageError(str(exc)) from None
+    return {name: list(getattr(limits, name)) for name in DataLimits.names()
+            if getattr(limits, name) != getattr(DEFAULT_LIMITS, name)}
 
 
 def _check_choice(what, value, accepted):

@@ -191,10 +191,10 @@ def select_checkpoint(method, train: PourDataset, split_name: str, seed: int,
                 "chosen": method.checkpoints_[-1]}
     method.fit(inner_train.recorded(), seed=seed)
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
+    env = validation.environment(inner_train, fold, inner_test, seed)  # each rollout's reset() starts it afresh
     table = []
     for i, ck in enumerate(method.checkpoints_):
         method.use_checkpoint(i)
-        env = validation.environment(inner_train, fold, inner_test, seed)
         table.append({"checkpoint": ck, **validation_scores(method, None, inner_test, seed, D_test, env,
                                                             validation.ground_truth)})
     best = choose(table, validation.objective)
@@ -246,11 +246,11 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
         return {**cands[0], **fixed}, {"searched": False, "budget": budget, "candidates": cands,
                                        "reason": _no_inner_fold(exc)}
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
+    env = validation.environment(inner_train, fold, inner_test, seed)  # each rollout's reset() starts it afresh
     table = []
     for cand in cands:
         row = {"params": cand}
         try:
-            env = validation.environment(inner_train, fold, inner_test, seed)
             row.update(validation_scores(get_method(method, **{**cand, **fixed}), inner_train, inner_test, seed,
                                          D_test, env, validation.ground_truth))
         except Exception as exc:  # a configuration that fails is scored last, not fatal

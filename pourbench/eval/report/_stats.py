@@ -129,7 +129,6 @@ def w1_intervals(records: list[JobRecord]) -> dict:
 def metric_intervals(records: list[JobRecord], metric: str) -> dict:
     """``(method, split) -> (value, low, high)`` for any metric that has intervals
     (:func:`w1_intervals` or :func:`cell_intervals`); ``{}`` for one that has none."""
-    records = with_metric(records, metric)
     kind = METRICS[metric].interval
     if kind == "w1_bootstrap":
         return w1_intervals(records)
