@@ -21,8 +21,11 @@ FT, TRACKER = f"ft/{TRIAL}.csv", f"tracker/{TRIAL}.csv"
 FIRST_POUR_ROW = 1002  # header, then 500 'empty' and 500 'initial' rows
 # content hashes of the sources below, computed with the readers as they were before
 # any of these checks existed: the checks must leave valid data bit for bit alone
-LAB_HASH = "4c44207dc3e40339"
-READ_HASHES = {"raw": "dc56995035d9dbd3", "npz": LAB_HASH, "npy": "a9cd283bcb942cf0", "csv": "d30763033293d7dc"}
+# pinned on the CI machine (x86-64 with AVX2, no AVX-512): numpy's float64 sin/cos/exp/log
+# take SIMD kernels on AVX-512 CPUs that differ from the C library in the last bit, and the
+# lab's chaotic pours carry such a bit into every later sample (docs/lab.md, "Reproducibility")
+LAB_HASH = "dee3dc2fde409559"
+READ_HASHES = {"raw": "db10cc5277bff798", "npz": LAB_HASH, "npy": "83e90dbe43afca44", "csv": "f121d21e26e64fc1"}
 
 
 @pytest.fixture(scope="module")

@@ -202,8 +202,8 @@ def test_jet_reaction_uses_the_outflow_speed():
     state = PourState.initial(params, 0.0)
     for th in np.linspace(0, 80, 200):
         advance(params, state, np.array([th]), 1e-3)
-    still = PourState(**{k: np.array(v, copy=True) for k, v in vars(state).items()})
-    still.outflow[:] = 0.0
+    still = state.copy()
+    still.outflow = 0.0
     push = sensor_force(params, state, 0.0, 0.0) - sensor_force(params, still, 0.0, 0.0)
     expected = params.rho[0] * state.outflow[0] / 1e6 * state.jet_speed[0] / 1000.0
     assert np.linalg.norm(push) == pytest.approx(expected, rel=1e-9)

@@ -58,7 +58,14 @@ def test_lab_version_enters_the_hash(small_dataset):
 def test_lab_v1_reproduces_the_first_dataset_bit_for_bit():
     from pourbench.lab import synthetic_dataset
 
-    assert synthetic_dataset(seed=0, lab="v1").content_hash() == "74357d82fa52e2cb"
+    # pinned on the CI machine (see LAB_HASH in test_data_validation.py: a CPU with AVX-512 draws another)
+    assert synthetic_dataset(seed=0, lab="v1").content_hash() == "0cd1418c66f36a15"
+
+
+def test_default_lab_is_bit_identical_to_its_array_code_version(default_dataset):
+    """The compiled 1 kHz loop and physics step (numba) give the dataset the array code gave
+    on this machine, bit for bit (the hash the numpy loop produced, pinned when it was replaced)."""
+    assert default_dataset.content_hash() == "58595b585aa7345a"
 
 
 def test_granular_pours_start_at_larger_angles(default_dataset):

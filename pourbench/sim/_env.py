@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..units import DT, FT_HZ, N_PER_LBF, TRACKER_HZ
-from ._physics import PourParams, PourState, advance, sensor_force
+from ._physics import PourParams, PourState, advance_substeps, sensor_force
 
 # the 60 Hz force of a demonstration is the mean of ~17 noisy 1 kHz samples
 _RATE_FILTER_S = 0.02
@@ -80,9 +80,7 @@ class PhysicsEnv(Environment):
         if not np.isfinite(target).all():
             raise ValueError("theta contains non-finite values")
         start = self.state.theta.copy()
-        h = self.dt / self.substeps
-        for k in range(1, self.substeps + 1):
-            advance(self.params, self.state, start + (target - start) * (k / self.substeps), h)
+        advance_substeps(self.params, self.state, target, self.substeps, self.dt)
         # rates from the 60 Hz angles through a causal low-pass (as a robot's controller
         # estimates them): a raw second difference would turn tracker jitter into force
         blend = self.dt / (self.dt + _RATE_FILTER_S)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..units import G_MM, G_SI, N_PER_LBF
+from . import _kernels
 from ._geometry import StackedTables, cup_table, opening_flow
 from ._materials import MATERIALS
 
@@ -57,6 +58,33 @@ class PourParams:
     @property
     def n(self) -> int:
         return self.cup_index.size
+
+    def kernel_args(self) -> tuple:
+        """What the compiled step reads (:mod:`._kernels`): the per-trial values packed in one
+        array (rows ``P_*``), the cups' tables and the pieces; built once (the parameters
+        of a batch do not change while it runs)."""
+        if getattr(self, "_kernel_args", None) is None:
+            K = _kernels
+            packed = np.empty((K.N_PARAMS, self.n))
+            for row, values in ((K.P_CUP, self.cup_index), (K.P_RIM, self.rim_radius_mm), (K.P_RHO, self.rho),
+                                (K.P_DISCHARGE, self.discharge_coeff), (K.P_REPOSE, self.repose_deg),
+                                (K.P_STABILITY, self.stability_deg), (K.P_WET_HEAD, self.wet_head_mm),
+                                (K.P_CHUNKED, self.chunked), (K.P_CAPACITY, self.capacity_mm3),
+                                (K.P_CATCH, self.catch_radius_mm), (K.P_AIM, self.aim_mm), (K.P_DROP, self.drop_mm),
+                                (K.P_MASS, self.cup_mass_g), (K.P_LEVER, self.lever_m)):
+                packed[row] = values
+            c = np.ascontiguousarray
+            self._kernel_args = (packed, c(self.tables.level, float), c(self.tables.full, float),
+                                 c(self.tables.retained_table, float), c(self.chunk_sizes_mm3, float),
+                                 c(self.chunk_seconds, float))
+        return self._kernel_args
+
+    @property
+    def any_chunked(self) -> bool:
+        """Whether any trial pours in pieces (the step then runs the pieces' arithmetic on all)."""
+        if getattr(self, "_any_chunked", None) is None:
+            self._any_chunked = bool(np.any(self.chunked))
+        return self._any_chunked
 
     @classmethod
     def from_table(cls, meta) -> PourParams:
@@ -110,34 +138,58 @@ class PourParams:
         )
 
 
-@dataclass
-class PourState:
-    """Dynamic state of a batch of pours."""
+def _state_field(row: int, kind=None, doc: str = ""):
+    """A field of :class:`PourState`: a view of its row of ``values`` (flags and the piece
+    counter: a converted copy); assigning writes into the row."""
+    if kind is None:
+        return property(lambda self: self.values[row], lambda self, v: self.values.__setitem__(row, v), doc=doc)
+    return property(lambda self: self.values[row].astype(kind), lambda self, v: self.values.__setitem__(row, v),
+                    doc=doc)
 
-    theta: np.ndarray  # deg
-    omega: np.ndarray  # deg/s
-    alpha: np.ndarray  # deg/s^2
-    volume: np.ndarray  # mm^3 still in the cup (pieces waiting at or sliding over the lip included)
-    pending: np.ndarray  # mm^3 that has reached the lip but not yet left as a piece
-    transit: np.ndarray  # mm^3 of the piece now sliding over the lip
-    transit_rate: np.ndarray  # mm^3/s at which it slides off
-    flowing: np.ndarray  # granular media: avalanche in progress
-    wet: np.ndarray  # the lip has been wetted (the first drop has left)
-    chunk_count: np.ndarray
-    outflow: np.ndarray  # mm^3/s that left the cup during the last step
-    jet_speed: np.ndarray  # mm/s of what left
-    in_container: np.ndarray
-    spilled: np.ndarray
+
+class PourState:
+    """Dynamic state of a batch of pours: one array ``values (N_STATE, n)``, a row per field.
+
+    One array so that the compiled step takes it as one argument (:mod:`._kernels`); the
+    fields below are views of its rows (``flowing``, ``wet``, ``chunk_count``: converted
+    copies), and assigning a field writes into its row.
+    """
+
+    theta = _state_field(_kernels.S_THETA, doc="deg")
+    omega = _state_field(_kernels.S_OMEGA, doc="deg/s")
+    alpha = _state_field(_kernels.S_ALPHA, doc="deg/s^2")
+    volume = _state_field(_kernels.S_VOLUME, doc="mm^3 still in the cup (pieces at or sliding over the lip included)")
+    pending = _state_field(_kernels.S_PENDING, doc="mm^3 that has reached the lip but not yet left as a piece")
+    transit = _state_field(_kernels.S_TRANSIT, doc="mm^3 of the piece now sliding over the lip")
+    transit_rate = _state_field(_kernels.S_TRANSIT_RATE, doc="mm^3/s at which it slides off")
+    flowing = _state_field(_kernels.S_FLOWING, bool, doc="granular media: avalanche in progress")
+    wet = _state_field(_kernels.S_WET, bool, doc="the lip has been wetted (the first drop has left)")
+    chunk_count = _state_field(_kernels.S_CHUNK_COUNT, np.intp, doc="pieces that have left")
+    outflow = _state_field(_kernels.S_OUTFLOW, doc="mm^3/s that left the cup during the last step")
+    jet_speed = _state_field(_kernels.S_JET_SPEED, doc="mm/s of what left")
+    in_container = _state_field(_kernels.S_IN_CONTAINER)
+    spilled = _state_field(_kernels.S_SPILLED)
+
+    def __init__(self, values: np.ndarray):
+        values = np.asarray(values, dtype=float)
+        if values.ndim != 2 or values.shape[0] != _kernels.N_STATE:
+            raise ValueError(f"PourState values must have shape ({_kernels.N_STATE}, n), got {values.shape}")
+        self.values = np.array(values, dtype=float, order="C", copy=True)
+
+    @property
+    def n(self) -> int:
+        return self.values.shape[1]
+
+    def copy(self) -> PourState:
+        return PourState(self.values)
 
     @classmethod
     def initial(cls, params: PourParams, theta0) -> PourState:
-        n = params.n
-        z = np.zeros(n)
-        return cls(theta=np.broadcast_to(np.asarray(theta0, float), (n,)).copy(), omega=z.copy(),
-                   alpha=z.copy(), volume=params.v_init_mm3.copy(), pending=z.copy(), transit=z.copy(),
-                   transit_rate=z.copy(), flowing=np.zeros(n, bool), wet=params.wet_head_mm <= 0,
-                   chunk_count=np.zeros(n, np.intp), outflow=z.copy(), jet_speed=z.copy(),
-                   in_container=z.copy(), spilled=z.copy())
+        state = cls(np.zeros((_kernels.N_STATE, params.n)))
+        state.theta = np.broadcast_to(np.asarray(theta0, float), (params.n,))
+        state.volume = params.v_init_mm3
+        state.wet = params.wet_head_mm <= 0
+        return state
 
 
 def _landing_caught(params: PourParams, speed_mm_s, theta_deg):
@@ -159,7 +211,23 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
 
     Updates ``state`` in place (it is the simulator's own state, never a caller's data).
     Volume is conserved exactly: what leaves the cup lands in the container or is spilled.
+    Compiled (:mod:`._kernels`); bit-identical to :func:`advance_numpy`, the specification.
     """
+    theta_new = np.ascontiguousarray(np.broadcast_to(np.asarray(theta_new, dtype=float), (params.n,)))
+    _kernels.advance_batch(theta_new, float(dt), params.any_chunked, *params.kernel_args(), state.values)
+
+
+def advance_substeps(params: PourParams, state: PourState, target, substeps: int, dt: float) -> None:
+    """``substeps`` calls of :func:`advance`, each ``dt / substeps`` long, along the straight
+    line in theta from the state's angle to ``target`` (one compiled call)."""
+    target = np.ascontiguousarray(np.broadcast_to(np.asarray(target, dtype=float), (params.n,)))
+    _kernels.interpolated_steps(target, int(substeps), float(dt) / int(substeps), params.any_chunked,
+                                *params.kernel_args(), state.values)
+
+
+def advance_numpy(params: PourParams, state: PourState, theta_new, dt: float) -> None:
+    """:func:`advance` as array code: the specification of the compiled step, kept for its
+    tests and as the benchmark's baseline (``benchmarks/bench_physics.py``)."""
     theta_new = np.asarray(theta_new, dtype=float)
     omega = (theta_new - state.theta) / dt
     state.alpha = (omega - state.omega) / dt
@@ -217,6 +285,19 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
 
 
 def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -> np.ndarray:
+    """Force (N) that the wrist sensor applies to the cup, in the sensor frame, shape (n, 3).
+
+    Compiled (:mod:`._kernels`); bit-identical to :func:`sensor_force_numpy`, whose
+    docstring states the model.
+    """
+    w = np.ascontiguousarray(np.broadcast_to(np.asarray(state.omega if omega is None else omega, float), (params.n,)))
+    a = np.ascontiguousarray(np.broadcast_to(np.asarray(state.alpha if alpha is None else alpha, float), (params.n,)))
+    out = np.empty((params.n, 3))
+    _kernels.force_batch(params.kernel_args()[0], state.values, w, a, out)
+    return out
+
+
+def sensor_force_numpy(params: PourParams, state: PourState, omega=None, alpha=None) -> np.ndarray:
     """Force (N) that the wrist sensor applies to the cup, in the sensor frame.
 
     ``F = m (a_com - g) + mdot v d``: the mass of cup and content, the acceleration of the
@@ -246,6 +327,9 @@ def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -
     fx = np.cos(th) * fx_w - np.sin(th) * fz_w
     fz = np.sin(th) * fx_w + np.cos(th) * fz_w
     return np.stack([fx, np.zeros_like(fx), fz], axis=-1)
+
+
+assert _kernels._STREAM_WIDTH_MM == STREAM_WIDTH_MM and _kernels._SLIDE_SPEED == _SLIDE_SPEED
 
 
 def static_weight_lbf(mass_g) -> np.ndarray:
