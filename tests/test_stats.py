@@ -137,6 +137,24 @@ def test_w1_bootstrap_brackets_the_score_and_ignores_duplicate_pairs():
     assert lo0 <= w1_self <= hi0 and hi0 < lo
 
 
+@pytest.mark.parametrize("n, rounding", [(2, None), (7, None), (40, None), (25, 1)])
+def test_w1_bootstrap_from_counts_equals_resampling_the_arrays(n, rounding):
+    """The compiled bootstrap (weights on arrays sorted once) against building each
+    resample's h1 and h2 and calling scipy; ties (rounded distances) included."""
+    from pourbench.eval.metrics import bootstrap_w1_ratio, bootstrap_w1_ratio_reference
+
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(n, 1))
+    D = np.abs(x - x.T)
+    G = np.abs(x + rng.normal(0.5, 0.5, (n, 1)) - x.T)
+    if rounding is not None:
+        D, G = np.round(D, rounding), np.round(G, rounding)
+    for seed in range(3):
+        got = bootstrap_w1_ratio(D, G, n_boot=50, seed=seed)
+        want = bootstrap_w1_ratio_reference(D, G, n_boot=50, seed=seed)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+
+
 def test_summary_names_exactly_the_rank_differences_beyond_the_cd():
     from pourbench.eval import rank_dominance, summary_markdown
 

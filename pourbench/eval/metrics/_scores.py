@@ -62,39 +62,3 @@ def matrix_scores(D_test: np.ndarray, D_generated: np.ndarray) -> tuple[dict, np
     h1 = h1_distances(D_test)
     edges = common_edges(h1)
     return histogram_scores(h1, np.asarray(D_generated).ravel(), edges), h1, edges
-
-
-def bootstrap_w1_ratio(D_test: np.ndarray, D_generated: np.ndarray, n_boot: int = 200, seed: int = 0,
-                       alpha: float = 0.05) -> tuple[float, float]:
-    """95 % percentile interval of the W1-ratio under a bootstrap over the test trials.
-
-    Each resample draws ``n`` trial indices with replacement and takes, consistently,
-    ``h1`` from the pairs of *distinct* drawn trials (a trial drawn twice adds no
-    zero-distance pair) and ``h2`` from the (generated, demonstration) pairs of the drawn
-    trials that the full sample has: each draw's own pair, and the pairs of distinct
-    trials (a trial drawn twice adds no extra pair of a generation with its own
-    demonstration).  D_test : (n, n); D_generated : (n, n) (row: generated, column: demonstration).
-    """
-    D_test = np.asarray(D_test, float)
-    D_generated = np.asarray(D_generated, float)
-    n = D_test.shape[0]
-    rng = np.random.default_rng(seed)
-    out = []
-    iu = np.triu_indices(n, k=1)
-    for _ in range(n_boot):
-        idx = rng.integers(0, n, n)
-        a, b = idx[iu[0]], idx[iu[1]]
-        keep = a != b
-        h1 = D_test[a[keep], b[keep]]
-        if h1.size == 0:
-            continue
-        med = float(np.median(h1))
-        if med <= 0:
-            continue
-        own_or_distinct = (idx[:, None] != idx[None, :]) | np.eye(n, dtype=bool)
-        h2 = D_generated[np.ix_(idx, idx)][own_or_distinct]
-        out.append(wasserstein_distance(h1, h2) / med)
-    if not out:
-        return float("nan"), float("nan")
-    lo, hi = np.quantile(out, [alpha / 2, 1 - alpha / 2])
-    return float(lo), float(hi)

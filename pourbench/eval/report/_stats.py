@@ -10,7 +10,7 @@ stores), so it can be redrawn for any results directory without rerunning a job.
   method), the statistic averaged over seeds, 2,000 resamples, percentile 95 %
   interval.  A trial drawn twice counts twice; these statistics have no pairs, so no
   zero-distance pair can arise.  The set-level W1-ratio's bootstrap needs the DTW
-  matrices, so each job computes it (:func:`~pourbench.eval._scores.bootstrap_w1_ratio`,
+  matrices, so each job computes it (:func:`~pourbench.eval.metrics.bootstrap_w1_ratio`,
   pairs resampled consistently) and records it in ``extra["intervals"]``; the bounds are
   averaged over the cell's jobs.  Jobs: the trial interval is then widened on both sides
   by the half-width of the t-interval of the mean of the jobs' values (``t_{n-1} s /
