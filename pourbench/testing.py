@@ -305,8 +305,11 @@ def check_batch_order_independent(generator: TrajectoryGenerator, dataset: PourD
     r2 = _rollout(g, sub, t_max, order=order)
     back = np.argsort(order)
     T = min(r1.theta.shape[1], r2.theta.shape[1])
+    # float32 networks round a row by its place in the batch (blocked matrix products): over
+    # ~1000 steps that moves theta by up to ~3e-5 deg on an AVX2 CPU; rows that interact
+    # move it by degrees
     assert np.array_equal(r1.lengths, r2.lengths[back]) and \
-        np.allclose(r1.theta[:, :T], r2.theta[back, :T], atol=1e-6), \
+        np.allclose(r1.theta[:, :T], r2.theta[back, :T], rtol=0, atol=1e-4), \
         f"{name}: reordering the batch changed the rollouts (rows must not interact)"
 
 
@@ -336,11 +339,31 @@ def check_save_load(generator: TrajectoryGenerator, dataset: PourDataset | None 
     assert np.array_equal(r1.theta, r2.theta), f"{name}: save/load changed the rollouts"
 
 
+def check_generation_params_not_fitted(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
+    """A parameter tagged ``generation_params`` changes nothing that ``fit`` learns: fitting
+    with another value and setting the value after the fit give the same rollouts."""
+    names = type(generator).get_tag("generation_params")
+    if not names:
+        return
+    name = _name(generator)
+    sub, t_max = _batch(dataset)
+    params = generator.get_params()
+    for p in names:
+        value = params[p]
+        other = value * 1.5 if isinstance(value, float) else value
+        refit = clone(generator).set_params(**{p: other}).fit(_data(dataset).recorded(), seed=0)
+        moved = _fitted(generator, dataset).set_params(**{p: other})
+        r1, r2 = _rollout(refit, sub, t_max), _rollout(moved, sub, t_max)
+        assert np.array_equal(r1.theta, r2.theta) and np.array_equal(r1.lengths, r2.lengths), \
+            f"{name}: {p} is tagged generation_params, but fitting with {p}={other!r} differs from setting it after fit"
+
+
 CHECKS = (check_interface, check_no_work_in_init, check_get_set_params, check_unfitted_raises,
           check_fit_returns_self, check_fit_leaves_data_alone, check_params_unchanged_by_fit,
           check_fitted_by_convention, check_step_shapes, check_reset_leaves_inputs_alone,
           check_rollouts_finite_and_stop, check_deterministic_for_seed, check_fit_idempotent,
-          check_batch_order_independent, check_ignores_force_if_declared, check_save_load)
+          check_batch_order_independent, check_ignores_force_if_declared, check_save_load,
+          check_generation_params_not_fitted)
 
 
 def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset | None = None) -> dict:

@@ -80,6 +80,9 @@ TAG_DEFAULTS = {
     "run_options": (),  # run-level options the method takes as parameters ("preset", "device")
     "harness_defaults": {},  # parameter defaults a benchmark run applies unless the user sets them
     "result_neutral_params": (),  # parameters that never change a result (left out of job keys)
+    # parameters only reset/step read, never fit: the inner validation fits candidates that
+    # differ only in them once (pourbench.testing.check_generation_params_not_fitted holds it)
+    "generation_params": (),
 }
 
 

@@ -313,7 +313,8 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     """
 
     name = "gmr-ds"
-    _tags = {"stochastic": True, "force_feedback": True}
+    _tags = {"stochastic": True, "force_feedback": True,
+             "generation_params": ("return_tau", "stop_tolerance", "duration_margin")}
     _parameter_constraints = {"n_components": [Interval(int, 1, 64)], "reg_covar": [Interval(float, 0, 1, "right")],
                               "subsample": [Interval(int, 1, 100)], "return_tau": [Interval(float, 0, 10, "right")],
                               "stop_tolerance": [Interval(float, 0, 10, "right")],

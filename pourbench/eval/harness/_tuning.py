@@ -10,7 +10,9 @@ configuration is then fitted on the whole training set by the harness.
 
 * **Budget.**  Every tuned method gets at most :data:`TUNING_BUDGET` configurations (its
   search space, its class's ``search_space()``, lists them in order); a parameter the user fixed is
-  not searched (candidates that differ only in it collapse into one).  ``knn`` has
+  not searched (candidates that differ only in it collapse into one).  Candidates that
+  differ only in parameters the method tags ``generation_params`` (read by ``reset``/``step``,
+  never by ``fit``) share one fit: the same seed and data would give the same model.  ``knn`` has
   nothing to tune; ``force-servo``'s constants are physical guesses, fixed on purpose.
 * **Checkpoints** (methods tagged ``checkpoint_selection``, e.g. ``lstm-robust``): chosen
   by the same inner fold and objective, as early stopping (:func:`select_checkpoint`):
@@ -37,6 +39,7 @@ configuration is then fitted on the whole training set by the harness.
 
 from __future__ import annotations
 
+import copy
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -247,12 +250,23 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
                                        "reason": _no_inner_fold(exc)}
     D_test = dtw_matrix(inner_test.theta_list(), n_jobs=1)
     env = validation.environment(inner_train, fold, inner_test, seed)  # each rollout's reset() starts it afresh
+    generation_only = set(get_method_class(method).get_tag("generation_params"))
+    fitted = {}  # candidates that differ only in generation parameters share one fit
     table = []
     for cand in cands:
         row = {"params": cand}
+        params = {**cand, **fixed}
+        fit_key = repr(sorted((k, v) for k, v in params.items() if k not in generation_only))
         try:
-            row.update(validation_scores(get_method(method, **{**cand, **fixed}), inner_train, inner_test, seed,
-                                         D_test, env, validation.ground_truth))
+            if fit_key in fitted:
+                model = copy.deepcopy(fitted[fit_key]).set_params(**params)
+                scores = validation_scores(model, None, inner_test, seed, D_test, env, validation.ground_truth)
+            else:
+                model = get_method(method, **params)
+                scores = validation_scores(model, inner_train, inner_test, seed, D_test, env, validation.ground_truth)
+                if generation_only:
+                    fitted[fit_key] = model
+            row.update(scores)
         except Exception as exc:  # a configuration that fails is scored last, not fatal
             row.update({name: (-np.inf if name == "stopped" else np.inf) for name in validation.objective},
                        error=f"{type(exc).__name__}: {exc}")

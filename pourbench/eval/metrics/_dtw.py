@@ -80,11 +80,12 @@ def _dtw_lanes(a, B, m_lens, out, out_pos):
         for j in range(1, m):
             base = j * LANES
             for k in range(LANES):
+                # min(h + d, v + d) == min(h, v) + d exactly (rounding is monotone): one add
+                # fewer per cell than the single-pair recursion, the same result bit for bit
                 d = abs(ai - B[base + k])
                 diag = prev[base - LANES + k] + 2.0 * d
-                h = cur[base - LANES + k] + d
-                v = prev[base + k] + d
-                cur[base + k] = min(min(diag, h), v)
+                hv = min(cur[base - LANES + k], prev[base + k]) + d
+                cur[base + k] = min(diag, hv)
         prev, cur = cur, prev
     for k in range(LANES):
         if m_lens[k] > 0:
