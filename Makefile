@@ -60,8 +60,12 @@ docs: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check pourbench tests benchmarks examples
 
+# every hot path beside its bound on this machine (results/bench_hot_paths.md, quoted by the
+# README) and the physics step against its array code (results/bench_physics.txt); the other
+# benchmarks/bench_*.py are run one by one
 bench: $(STAMP)
-	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+	$(BIN)/python benchmarks/bench_hot_paths.py --out results/bench_hot_paths.md
+	$(BIN)/python benchmarks/bench_physics.py --out results/bench_physics.txt
 
 # why the paper's LSTM fails in closed loop and what lstm-robust changes: results/lstm/;
 # whether phase-bc pours by the force (the force frozen at its first value): results/phase_bc/

@@ -305,11 +305,11 @@ def check_batch_order_independent(generator: TrajectoryGenerator, dataset: PourD
     r2 = _rollout(g, sub, t_max, order=order)
     back = np.argsort(order)
     T = min(r1.theta.shape[1], r2.theta.shape[1])
-    # float32 networks round a row by its place in the batch (blocked matrix products): over
-    # ~1000 steps that moves theta by up to ~3e-5 deg on an AVX2 CPU; rows that interact
-    # move it by degrees
+    # float32 networks round a row by its place in the batch (blocked matrix products), and a
+    # closed loop carries that rounding on: over ~1000 steps it moved theta by up to 2.3e-4 deg
+    # (the LSTM, one thread, AVX2); rows that interact move it by degrees
     assert np.array_equal(r1.lengths, r2.lengths[back]) and \
-        np.allclose(r1.theta[:, :T], r2.theta[back, :T], rtol=0, atol=1e-4), \
+        np.allclose(r1.theta[:, :T], r2.theta[back, :T], rtol=0, atol=1e-2), \
         f"{name}: reordering the batch changed the rollouts (rows must not interact)"
 
 

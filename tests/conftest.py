@@ -31,6 +31,14 @@ def bench_dataset():
     return simulate_lab(n_trials=360, seed=8)[0]
 
 
+@pytest.fixture(scope="session")
+def bench_data(bench_dataset, tmp_path_factory):
+    """``bench_dataset`` saved as a file, for runs through the command line."""
+    from pourbench.data import save
+
+    return save(bench_dataset, tmp_path_factory.mktemp("data") / "d.npz")
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _single_torch_thread():
     # two cores: torch's own thread pool fights pytest-spawned work and the harness' workers

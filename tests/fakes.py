@@ -98,3 +98,15 @@ def run_config(**kw):
     if "methods" in fields:
         fields["methods"] = list(fields["methods"])
     return run_benchmark(RunConfig(**fields), **kw)
+
+
+SPLITS3 = ["cup+container+material", "cup+material", "container+material"]
+
+
+def harness_run(data, out, **kw):
+    """A small harness run for the harness tests: mean and knn on three splits, untuned
+    (the inner validation has its own tests, test_tuning.py)."""
+    kw.setdefault("methods", ["mean", "knn"])
+    kw.setdefault("splits", SPLITS3)
+    kw.setdefault("tune", False)
+    return run_config(data=data, out_dir=out, progress=False, **kw)

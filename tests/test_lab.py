@@ -69,10 +69,12 @@ def test_default_lab_is_bit_identical_to_its_array_code_version(default_dataset)
 
 
 def test_granular_pours_start_at_larger_angles(default_dataset):
-    from pourbench.eval import card_stats
+    from pourbench.eval.card import flow_onsets
 
-    stats, _, _ = card_stats(default_dataset)
-    onset = {k: v["onset_deg"] for k, v in stats["by_material"].items()}
+    # the card's per-material onset (card_stats' "onset_deg"), without its realism statistics
+    onsets = flow_onsets(default_dataset)
+    material = default_dataset.meta["material"].to_numpy()
+    onset = {m: float(np.nanmedian(onsets[material == m])) for m in ("water", "beans", "ice")}
     assert onset["water"] + 10 < onset["beans"] < onset["ice"]
 
 

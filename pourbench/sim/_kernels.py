@@ -16,7 +16,9 @@ Things that keep the two bit-identical, each checked by the tests:
 * numpy sums the 16 quadrature terms of a row pairwise (eight running sums, then a
   tree); :func:`_sum16` does the same;
 * where the array code acts on the whole batch (``if params.chunked.any()``), the
-  kernels take that batch-level flag and do the same (no-op) arithmetic on every trial.
+  kernels take that batch-level flag and do the same (no-op) arithmetic on every trial;
+* the outflow's quadrature is skipped where the head is zero: the array code's gives
+  exactly (0, 0) there (its scale factor is 0).
 
 The per-trial parameters travel packed in one array (``PourParams.kernel_args()``, rows
 ``P_*``) and the state is one array (``PourState.values``, rows ``S_*``; flags and the
@@ -43,8 +45,8 @@ _W = np.ascontiguousarray(_CHEB_W, dtype=np.float64)
 assert _X.size == 16
 
 _jit = numba.njit(cache=True, nogil=True, fastmath=False)
-# the per-trial step is inlined into its loops at numba's level: a call passing ~35 arrays
-# costs more than the step's arithmetic
+# the per-trial step is inlined into its loops at numba's level (measured: as calls, the
+# argument passing and reference counting of the arrays cost as much as the arithmetic)
 _inline = numba.njit(cache=True, nogil=True, fastmath=False, inline="always")
 
 

@@ -40,6 +40,19 @@ def _describe(x):
     return {"min": q[0], "q25": q[1], "median": q[2], "q75": q[3], "max": q[4], "mean": float(np.mean(x))}
 
 
+def flow_onsets(ds: PourDataset) -> np.ndarray:
+    """Per trial, the angle (deg) where the force has stayed down by 30 % of the poured
+    weight for 10 steps (the inertial dip of the first swing is shorter than that); NaN
+    where it never does.  Shape (n,)."""
+    onset = []
+    for th, f, ctx in zip(ds.theta_list(), ds.force_list(), ds.context):
+        down = (ctx[0] - f) > 0.3 * max(ctx[0] - ctx[2], 1e-6)
+        run = np.convolve(down, np.ones(10), "valid") == 10
+        k = np.flatnonzero(run)
+        onset.append(th[k[0]] if k.size else np.nan)
+    return np.array(onset, float)
+
+
 def card_stats(ds: PourDataset, limits: DataLimits | None = None) -> tuple[dict, np.ndarray, np.ndarray]:
     """Everything the card prints.
 
@@ -63,14 +76,7 @@ def card_stats(ds: PourDataset, limits: DataLimits | None = None) -> tuple[dict,
     """
     seconds = ds.lengths * ds.dt
     peak = np.array([t.max() for t in ds.theta_list()])
-    # flow onset: the angle where the force has stayed down by 30 % of the poured weight
-    # for 10 steps (the inertial dip of the first swing is shorter than that)
-    onset = []
-    for th, f, ctx in zip(ds.theta_list(), ds.force_list(), ds.context):
-        down = (ctx[0] - f) > 0.3 * max(ctx[0] - ctx[2], 1e-6)
-        run = np.convolve(down, np.ones(10), "valid") == 10
-        k = np.flatnonzero(run)
-        onset.append(th[k[0]] if k.size else np.nan)
+    onset = flow_onsets(ds)
     stats = {
         "n_trials": len(ds),
         "counts": {c: ds.meta[c].value_counts().sort_index().to_dict()
@@ -85,7 +91,7 @@ def card_stats(ds: PourDataset, limits: DataLimits | None = None) -> tuple[dict,
         k = (ds.meta["material"] == m).to_numpy()
         stats["by_material"][m] = {"n": int(k.sum()), "length_s": float(np.median(seconds[k])),
                                    "peak_deg": float(np.median(peak[k])),
-                                   "onset_deg": float(np.nanmedian(np.array(onset)[k]))}
+                                   "onset_deg": float(np.nanmedian(onset[k]))}
     for name in SPLITS:
         try:
             tr, te = split(ds, name)

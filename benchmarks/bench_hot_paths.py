@@ -1,0 +1,218 @@
+"""Every hot path of a run beside its bound on this machine, in one run (``make bench``).
+
+Each row times one hot path as a job runs it (one thread) and divides by a *bound*: the
+time its essential work would take at this machine's own rates, measured in the same run.
+
+Rates (measured first):
+
+* ``add``: float64 additions per second of a compiled loop with eight independent
+  accumulators over an array in L1 (what one core's vector units sustain; no memory);
+* ``flop_scalar``: dependent-free scalar float64 multiply-adds per second (a loop the
+  compiler cannot vectorise: the physics' per-trial arithmetic);
+* ``bandwidth``: bytes per second of ``numpy.copyto`` on 256 MB (memory traffic);
+* ``gemm``: float32 flop/s of a 1-thread ``torch.mm`` of 512 x 512 matrices.
+
+Bounds (stated per row): the physics step counts its floating-point operations per trial
+(``PHYSICS_OPS``, counted off ``pourbench/sim/_kernels.py``: square roots and sines count
+as one each, so the bound is optimistic); a rollout step is eight physics substeps plus the
+force; a DTW cell is 7 operations of the lock-step recursion, at the vector add rate; the
+W1 bootstrap is memory traffic (each resample reads the six sorted arrays and writes the
+weights); an LSTM epoch is the flops of its matrix products (forward 2 x 4H (n_in + H) per
+trial-step, backward twice that) at the GEMM rate; the report reads and parses the job
+records (bytes at the memory bandwidth).  A ratio of 10 means ten times slower than the
+bound.
+
+    python benchmarks/bench_hot_paths.py [--out results/bench_hot_paths.md]
+
+The README quotes the table (a generated block: ``pourbench docs README.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import tempfile
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+# per trial and physics step, off _kernels.py: advance_one ~60, two table lookups 2 x 16,
+# the outflow quadrature 16 x 9 + 2 x 15, the landing ~12, the force ~30 (sqrt, sin, cos as one)
+PHYSICS_OPS = 60 + 32 + 16 * 9 + 30 + 12 + 30
+DTW_OPS_PER_CELL = 7
+
+
+@numba.njit(cache=True)
+def _adds(x, reps):
+    a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+    for _ in range(reps):
+        for i in range(0, x.size, 8):
+            a0 += x[i]
+            a1 += x[i + 1]
+            a2 += x[i + 2]
+            a3 += x[i + 3]
+            a4 += x[i + 4]
+            a5 += x[i + 5]
+            a6 += x[i + 6]
+            a7 += x[i + 7]
+    return a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+
+
+@numba.njit(cache=True)
+def _scalar_fma(reps):
+    # four independent chains of a*x + b with a data-dependent step: no vectorisation
+    x0, x1, x2, x3 = 1.0, 1.1, 1.2, 1.3
+    for k in range(reps):
+        c = 0.999999 + (k & 1) * 1e-9
+        x0 = x0 * c + 1e-7
+        x1 = x1 * c + 1e-7
+        x2 = x2 * c + 1e-7
+        x3 = x3 * c + 1e-7
+    return x0 + x1 + x2 + x3
+
+
+def best(f, repeats=3):
+    out = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        out = min(out, time.perf_counter() - t0)
+    return out
+
+
+def machine_rates() -> dict:
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
+    x = np.random.default_rng(0).random(2048)
+    _adds(x, 1)
+    _scalar_fma(10)
+    reps = 20000
+    rates = {"add": x.size * reps / best(lambda: _adds(x, reps))}
+    n = 50_000_000
+    rates["flop_scalar"] = 8 * n / best(lambda: _scalar_fma(n))  # 4 chains x (mul + add)
+    a = np.ones(32_000_000)
+    b = np.empty_like(a)
+    rates["bandwidth"] = 2 * a.nbytes / best(lambda: np.copyto(b, a))
+    m = torch.randn(512, 512)
+    rates["gemm"] = 2 * 512**3 * 10 / best(lambda: [torch.mm(m, m) for _ in range(10)])
+    return rates
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    from pourbench.data import split
+    from pourbench.eval.metrics import bootstrap_w1_ratio, dtw_matrix
+    from pourbench.lab import synthetic_dataset
+    from pourbench.methods import LSTMGenerator, SequenceScaling, get_method, rollout, train_networks
+    from pourbench.sim import PhysicsEnv, PourParams, PourState, advance, sensor_force
+
+    rates = machine_rates()
+    ds = synthetic_dataset()
+    rows = []
+
+    # physics step: 100 trials of the cup split's test set, 2000 steps of 1 ms
+    train, test = split(ds, "cup")
+    sub = test.subset(np.arange(100))
+    params = PourParams.from_table(sub.meta)
+    theta = np.linspace(0, 1, 2000)[:, None] * sub.theta.max(1)[None, :]
+    state = PourState.initial(params, 0.0)
+    advance(params, state, theta[0], 1e-3)
+
+    def physics():
+        st = PourState.initial(params, 0.0)
+        for th in theta:
+            advance(params, st, th, 1e-3)
+            sensor_force(params, st)
+
+    t = best(physics) / (theta.size)
+    rows.append(("physics step (compiled, batch 100)", f"{t * 1e9:.0f} ns per trial-step",
+                 f"{PHYSICS_OPS} ops at the scalar rate", PHYSICS_OPS / rates["flop_scalar"], t))
+
+    # rollout: the knn replay of the cup split's 163 test contexts in the physics (8 substeps a step)
+    knn = get_method("knn").fit(train.recorded())
+    steps = [0]
+
+    def roll():
+        r = rollout(knn, PhysicsEnv(test), test.context, test.theta[:, 0], t_max=test.t_max)
+        steps[0] = int(r.theta.shape[1]) * len(test)
+
+    tr = best(roll, 2)
+    per = tr / steps[0]
+    rows.append(("rollout step (knn in PhysicsEnv, batch 163)", f"{per * 1e9:.0f} ns per trial-step",
+                 f"8 x {PHYSICS_OPS} + 30 ops at the scalar rate", (8 * PHYSICS_OPS + 30) / rates["flop_scalar"], per))
+
+    # DTW matrix: the cup split's 163 x 163 demonstrations, one thread
+    series = test.theta_list()
+    dtw_matrix(series[:4], series[:4], n_jobs=1)
+    td = best(lambda: dtw_matrix(series, series, n_jobs=1), 2)
+    cells = float(sum(len(s) for s in series)) ** 2
+    rows.append(("DTW matrix (163 x 163, 1 thread)", f"{td / cells * 1e9:.2f} ns per cell",
+                 f"{DTW_OPS_PER_CELL} ops per cell at the vector add rate", DTW_OPS_PER_CELL / rates["add"],
+                 td / cells))
+
+    # W1 bootstrap: the material split's 389 test trials (the largest), 200 resamples
+    _, mat = split(ds, "material")
+    ms = mat.theta_list()
+    D = dtw_matrix(ms, n_jobs=1)
+    G = D + np.random.default_rng(0).uniform(0, 1, D.shape)
+    bootstrap_w1_ratio(D[:5, :5], G[:5, :5], n_boot=2)
+    tb = best(lambda: bootstrap_w1_ratio(D, G), 2)
+    n = D.shape[0]
+    elems = n * (n - 1) / 2 + n * n
+    traffic = 200 * elems * (3 * 8 + 8 + 8)  # read value + two indices, write and read the weight
+    rows.append(("W1 bootstrap (389 trials, 200 resamples)", f"{tb:.2f} s", f"{traffic / 1e9:.1f} GB of traffic",
+                 traffic / rates["bandwidth"], tb))
+
+    # LSTM epoch: vel on the cup split's training trials (one epoch of the default preset)
+    sc = SequenceScaling.from_dataset(train.recorded())
+    vel = LSTMGenerator(epochs={"vel": 1, "stp": 1}).training_tasks(train.recorded(), 0, sc)[0]
+    vel.target_loss = None
+    te = best(lambda: train_networks([vel], schedule="minibatch", progress=False), 2)
+    H, n_in = 16, vel.x.shape[2]
+    trial_steps = float(vel.lengths.sum())
+    flops = 3 * 2 * 4 * H * (n_in + H) * trial_steps
+    rows.append(("LSTM epoch (vel, cup split, 975 trials)", f"{te:.2f} s", f"{flops / 1e9:.2f} GFLOP of products",
+                 flops / rates["gemm"], te))
+
+    # the report: summary.csv and report.md from the committed default run's 126 records
+    from pourbench.eval.report import write_outputs
+
+    paths = sorted(glob.glob("results/default/jobs/*.json"))
+    if paths:
+        size = sum(os.path.getsize(p) for p in paths)
+        with tempfile.TemporaryDirectory() as d:
+            tp = best(lambda: write_outputs(d, paths), 2)
+        rows.append(("report (126 records -> report.md)", f"{tp:.2f} s", f"{size / 1e6:.1f} MB of records read",
+                     size / rates["bandwidth"], tp))
+
+    lines = ["| hot path | measured | bound (work) | bound time | ratio |", "|---|---|---|---|---|"]
+    for name, shown, work, bound, measured in rows:
+        lines.append(f"| {name} | {shown} | {work} | {_fmt(bound)} | {measured / bound:,.1f}x |")
+    head = (f"Rates of this machine, measured in this run (one thread): vector adds {rates['add'] / 1e9:.2f} G/s, "
+            f"scalar multiply-adds {rates['flop_scalar'] / 1e9:.2f} Gflop/s, memory {rates['bandwidth'] / 1e9:.1f} GB/s, "
+            f"float32 GEMM {rates['gemm'] / 1e9:.1f} Gflop/s.")
+    text = ("# Hot paths against their bounds (`make bench`)\n\n" + head + "\n\n"
+            "## hot_paths (ratio = measured / bound; one thread)\n\n" + "\n".join(lines))
+    print(text)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(text + "\n")
+
+
+def _fmt(seconds: float) -> str:
+    if seconds >= 1:
+        return f"{seconds:.2f} s"
+    if seconds >= 1e-3:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds * 1e9:.1f} ns"
+
+
+if __name__ == "__main__":
+    main()
