@@ -5,8 +5,8 @@ time its essential work would take at this machine's own rates, measured in the 
 
 Rates (measured first):
 
-* ``add``: float64 additions per second of a compiled loop with eight independent
-  accumulators over an array in L1 (what one core's vector units sustain; no memory);
+* ``add``: float64 vector operations (add, min) per second of a compiled elementwise loop
+  over arrays in L1 (what one core's vector units sustain, as the DTW lanes use them);
 * ``flop_scalar``: dependent-free scalar float64 multiply-adds per second (a loop the
   compiler cannot vectorise: the physics' per-trial arithmetic);
 * ``bandwidth``: bytes per second of ``numpy.copyto`` on 256 MB (memory traffic);
@@ -18,8 +18,9 @@ as one each, so the bound is optimistic); a rollout step is eight physics subste
 force; a DTW cell is 7 operations of the lock-step recursion, at the vector add rate; the
 W1 bootstrap is memory traffic (each resample reads the six sorted arrays and writes the
 weights); an LSTM epoch is the flops of its matrix products (forward 2 x 4H (n_in + H) per
-trial-step, backward twice that) at the GEMM rate; the report reads and parses the job
-records (bytes at the memory bandwidth).  A ratio of 10 means ten times slower than the
+trial-step, backward twice that) at the GEMM rate; the report's bound is reading and
+parsing the job records (``json.loads``, timed in the run): the rest is its statistics
+(paired tests and bootstrap intervals per split).  A ratio of 10 means ten times slower than the
 bound.
 
     python benchmarks/bench_hot_paths.py [--out results/bench_hot_paths.md]
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import json
 import os
 import tempfile
 import time
@@ -48,19 +50,13 @@ DTW_OPS_PER_CELL = 7
 
 
 @numba.njit(cache=True)
-def _adds(x, reps):
-    a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+def _adds(x, y, reps):
+    # x[k] = min(x[k] + y[k], y[k] + 1): two vector operations per element, as the DTW
+    # recursion's lanes do them (contiguous, independent, in L1)
     for _ in range(reps):
-        for i in range(0, x.size, 8):
-            a0 += x[i]
-            a1 += x[i + 1]
-            a2 += x[i + 2]
-            a3 += x[i + 3]
-            a4 += x[i + 4]
-            a5 += x[i + 5]
-            a6 += x[i + 6]
-            a7 += x[i + 7]
-    return a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+        for k in range(x.size):
+            x[k] = min(x[k] + y[k], y[k] + 1.0)
+    return x[0]
 
 
 @numba.njit(cache=True)
@@ -88,11 +84,11 @@ def best(f, repeats=3):
 def machine_rates() -> dict:
     numba.set_num_threads(1)
     torch.set_num_threads(1)
-    x = np.random.default_rng(0).random(2048)
-    _adds(x, 1)
+    x, y = np.zeros(1024), np.random.default_rng(0).random(1024)
+    _adds(x, y, 1)
     _scalar_fma(10)
-    reps = 20000
-    rates = {"add": x.size * reps / best(lambda: _adds(x, reps))}
+    reps = 40000
+    rates = {"add": 3 * x.size * reps / best(lambda: _adds(x, y, reps))}  # two adds and a min
     n = 50_000_000
     rates["flop_scalar"] = 8 * n / best(lambda: _scalar_fma(n))  # 4 chains x (mul + add)
     a = np.ones(32_000_000)
@@ -187,16 +183,18 @@ def main(argv=None):
     paths = sorted(glob.glob("results/default/jobs/*.json"))
     if paths:
         size = sum(os.path.getsize(p) for p in paths)
+        parse = best(lambda: [json.loads(open(p).read()) for p in paths], 2)
         with tempfile.TemporaryDirectory() as d:
             tp = best(lambda: write_outputs(d, paths), 2)
-        rows.append(("report (126 records -> report.md)", f"{tp:.2f} s", f"{size / 1e6:.1f} MB of records read",
-                     size / rates["bandwidth"], tp))
+        rows.append((f"report ({len(paths)} records -> report.md)", f"{tp:.2f} s",
+                     f"reading and parsing {size / 1e6:.1f} MB of records", parse, tp))
 
     lines = ["| hot path | measured | bound (work) | bound time | ratio |", "|---|---|---|---|---|"]
     for name, shown, work, bound, measured in rows:
         lines.append(f"| {name} | {shown} | {work} | {_fmt(bound)} | {measured / bound:,.1f}x |")
     head = (f"Rates of this machine, measured in this run (one thread): vector adds {rates['add'] / 1e9:.2f} G/s, "
-            f"scalar multiply-adds {rates['flop_scalar'] / 1e9:.2f} Gflop/s, memory {rates['bandwidth'] / 1e9:.1f} GB/s, "
+            f"scalar multiply-adds {rates['flop_scalar'] / 1e9:.2f} Gflop/s, "
+            f"memory {rates['bandwidth'] / 1e9:.1f} GB/s, "
             f"float32 GEMM {rates['gemm'] / 1e9:.1f} Gflop/s.")
     text = ("# Hot paths against their bounds (`make bench`)\n\n" + head + "\n\n"
             "## hot_paths (ratio = measured / bound; one thread)\n\n" + "\n".join(lines))

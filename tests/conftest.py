@@ -39,6 +39,16 @@ def bench_data(bench_dataset, tmp_path_factory):
     return save(bench_dataset, tmp_path_factory.mktemp("data") / "d.npz")
 
 
+@pytest.fixture(scope="session")
+def reference_run(bench_data, tmp_path_factory):
+    """The uninterrupted run that interrupted ones must reproduce (mean, knn, three splits)."""
+    from tests.fakes import harness_run
+
+    ref = tmp_path_factory.mktemp("ref")
+    harness_run(bench_data, ref, methods=["mean", "knn"])
+    return ref
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _single_torch_thread():
     # two cores: torch's own thread pool fights pytest-spawned work and the harness' workers

@@ -5,10 +5,12 @@ Modules: ``_outliers`` (trials far from the rest) <- ``_card`` (the numbers) <- 
 (the text) and ``_plot`` (the figure).
 """
 
-from ._card import card_stats, combination_codes, flow_onsets, cross_validated_r2, dtw_structure, first_half_force, realism_stats
+from ._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force, flow_onsets,
+                    realism_stats)
 from ._format import format_card
 from ._outliers import outlier_stats, robust_z
 from ._plot import plot_card
 
-__all__ = ["card_stats", "flow_onsets", "format_card", "plot_card", "realism_stats", "combination_codes", "cross_validated_r2",
+__all__ = ["card_stats", "flow_onsets", "format_card", "plot_card", "realism_stats", "combination_codes",
+           "cross_validated_r2",
            "dtw_structure", "first_half_force", "outlier_stats", "robust_z"]

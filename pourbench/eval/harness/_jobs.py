@@ -131,12 +131,19 @@ def exit_with_parent(poll_s: float = 0.5) -> bool:
 def _configure_worker(n):
     """Threads and allocator of the process that runs a job (the caller's own with ``jobs=1``),
     and the watch that ends it with its run."""
+    import sys
+
     import numba
-    import torch
 
     exit_with_parent()
     retain_freed_memory()
-    torch.set_num_threads(max(1, n))
+    n = max(1, n)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(n)
+    else:
+        # not imported just to set its threads (2.5 s of a run of classical methods): torch
+        # sizes its pool from these when a method imports it (checked in test_harness.py)
+        os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = str(n)
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
 
 
