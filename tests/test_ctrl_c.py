@@ -19,7 +19,11 @@ def test_ctrl_c_is_one_line_exit_130_and_a_rerun_gives_the_uninterrupted_results
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-tune", "--methods", "mean,knn",
            "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    # SIGINT's default disposition in the child, as a shell gives a job it starts: a test
+    # process that ignores SIGINT (an earlier test's library may leave it so) would pass the
+    # ignore on through exec, and the run would never see the Ctrl-C
+    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     def ready():
         if when == "h1":  # before the first job: while the test-vs-test DTW matrices are computed
