@@ -76,3 +76,11 @@ def test_state_fields_are_rows_of_one_array(mixed):
     c = s.copy()
     c.theta = 0.0
     assert (s.theta == 5.0).all()
+
+
+def test_a_state_of_another_batch_is_refused_before_the_unchecked_kernels(mixed):
+    other = PourState(np.zeros((14, mixed.n - 1)))
+    with pytest.raises(ValueError, match="trials"):
+        advance(mixed, other, np.zeros(mixed.n), 1e-3)
+    with pytest.raises(ValueError, match="trials"):
+        sensor_force(mixed, other)

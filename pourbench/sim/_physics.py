@@ -206,6 +206,12 @@ def _landing_caught(params: PourParams, speed_mm_s, theta_deg):
     return np.minimum(np.maximum((params.catch_radius_mm - offset) / STREAM_WIDTH_MM + 0.5, 0.0), 1.0)
 
 
+def _check_batch(params: PourParams, state: PourState) -> None:
+    # the kernels index without bounds checks: a state of another batch must not reach them
+    if state.values.shape != (_kernels.N_STATE, params.n) or not state.values.flags.c_contiguous:
+        raise ValueError(f"the state holds {state.values.shape[1]} trials, the parameters {params.n}")
+
+
 def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
     """Move every cup to ``theta_new`` over ``dt`` seconds and let material flow.
 
@@ -213,6 +219,7 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
     Volume is conserved exactly: what leaves the cup lands in the container or is spilled.
     Compiled (:mod:`._kernels`); bit-identical to :func:`advance_numpy`, the specification.
     """
+    _check_batch(params, state)
     theta_new = np.ascontiguousarray(np.broadcast_to(np.asarray(theta_new, dtype=float), (params.n,)))
     _kernels.advance_batch(theta_new, float(dt), params.any_chunked, *params.kernel_args(), state.values)
 
@@ -220,6 +227,7 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
 def advance_substeps(params: PourParams, state: PourState, target, substeps: int, dt: float) -> None:
     """``substeps`` calls of :func:`advance`, each ``dt / substeps`` long, along the straight
     line in theta from the state's angle to ``target`` (one compiled call)."""
+    _check_batch(params, state)
     target = np.ascontiguousarray(np.broadcast_to(np.asarray(target, dtype=float), (params.n,)))
     _kernels.interpolated_steps(target, int(substeps), float(dt) / int(substeps), params.any_chunked,
                                 *params.kernel_args(), state.values)
@@ -290,6 +298,7 @@ def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -
     Compiled (:mod:`._kernels`); bit-identical to :func:`sensor_force_numpy`, whose
     docstring states the model.
     """
+    _check_batch(params, state)
     w = np.ascontiguousarray(np.broadcast_to(np.asarray(state.omega if omega is None else omega, float), (params.n,)))
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(state.alpha if alpha is None else alpha, float), (params.n,)))
     out = np.empty((params.n, 3))
