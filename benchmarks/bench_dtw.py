@@ -9,10 +9,10 @@ Euclidean recursion), so only the cost of the dynamic programme is compared, not
 """
 
 import sys
-import time
 
 import numba
 import numpy as np
+from _timing import timed
 
 from pourbench.eval import dtw, dtw_matrix
 
@@ -20,15 +20,6 @@ from pourbench.eval import dtw, dtw_matrix
 def series(n, seed=0):
     rng = np.random.default_rng(seed)
     return [rng.normal(size=rng.integers(200, 701)).cumsum() for _ in range(n)]
-
-
-def timed(fn, repeat=1):
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main(n=200):

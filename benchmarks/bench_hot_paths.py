@@ -35,11 +35,12 @@ import glob
 import json
 import os
 import tempfile
-import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numba  # noqa: E402
+from _timing import timed  # noqa: E402
+from bench_physics import pour_angles, time_steps  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
@@ -73,12 +74,7 @@ def _scalar_fma(reps):
 
 
 def best(f, repeats=3):
-    out = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        out = min(out, time.perf_counter() - t0)
-    return out
+    return timed(f, repeats)
 
 
 def machine_rates() -> dict:
@@ -107,7 +103,7 @@ def main(argv=None):
     from pourbench.eval.metrics import bootstrap_w1_ratio, dtw_matrix
     from pourbench.lab import synthetic_dataset
     from pourbench.methods import LSTMGenerator, SequenceScaling, get_method, rollout, train_networks
-    from pourbench.sim import PhysicsEnv, PourParams, PourState, advance, sensor_force
+    from pourbench.sim import PhysicsEnv, PourParams, advance, sensor_force
 
     rates = machine_rates()
     ds = synthetic_dataset()
@@ -115,19 +111,10 @@ def main(argv=None):
 
     # physics step: 100 trials of the cup split's test set, 2000 steps of 1 ms
     train, test = split(ds, "cup")
-    sub = test.subset(np.arange(100))
-    params = PourParams.from_table(sub.meta)
-    theta = np.linspace(0, 1, 2000)[:, None] * sub.theta.max(1)[None, :]
-    state = PourState.initial(params, 0.0)
-    advance(params, state, theta[0], 1e-3)
-
-    def physics():
-        st = PourState.initial(params, 0.0)
-        for th in theta:
-            advance(params, st, th, 1e-3)
-            sensor_force(params, st)
-
-    t = best(physics) / (theta.size)
+    params = PourParams.from_table(test.subset(np.arange(100)).meta)
+    theta = pour_angles(100, 2000)
+    time_steps(params, theta[:2], advance, sensor_force)  # compile outside the timing
+    t = time_steps(params, theta, advance, sensor_force, repeats=3)[0] / params.n
     rows.append(("physics step (compiled, batch 100)", f"{t * 1e9:.0f} ns per trial-step",
                  f"{PHYSICS_OPS} ops at the scalar rate", PHYSICS_OPS / rates["flop_scalar"], t))
 

@@ -14,16 +14,12 @@ point operations).
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from _timing import timed
 
 from pourbench.lab import synthetic_dataset
 from pourbench.sim import PourParams, PourState, advance, advance_numpy, sensor_force, sensor_force_numpy
-
-
-STATE_FIELDS = ("theta", "omega", "alpha", "volume", "pending", "transit", "transit_rate", "flowing", "wet",
-                "chunk_count", "outflow", "jet_speed", "in_container", "spilled")
 
 
 def pour_angles(n: int, steps: int, seed: int = 0) -> np.ndarray:
@@ -36,15 +32,17 @@ def pour_angles(n: int, steps: int, seed: int = 0) -> np.ndarray:
 
 
 def time_steps(params, theta, step, force, repeats=1):
-    best = np.inf
-    for _ in range(repeats):
-        state = PourState.initial(params, theta[0])
-        t0 = time.perf_counter()
+    """Seconds per step (best of ``repeats``) of ``step`` and ``force`` over ``theta (steps, n)``,
+    and the final state."""
+    states = []
+
+    def run():
+        states.append(PourState.initial(params, theta[0]))
         for th in theta[1:]:
-            step(params, state, th, 1e-3)
-            force(params, state)
-        best = min(best, (time.perf_counter() - t0) / (len(theta) - 1))
-    return best, state
+            step(params, states[-1], th, 1e-3)
+            force(params, states[-1])
+
+    return timed(run, repeats) / (len(theta) - 1), states[-1]
 
 
 def main(argv=None):
@@ -63,7 +61,7 @@ def main(argv=None):
         t_np, s_np = time_steps(params, theta, advance_numpy, sensor_force_numpy)
         t_jit, s_jit = time_steps(params, theta, advance, sensor_force, repeats=3)
         diff = max(float(np.max(np.abs(np.asarray(getattr(s_np, f), float) - np.asarray(getattr(s_jit, f), float))))
-                   for f in STATE_FIELDS)
+                   for f in PourState.FIELDS)
         diff = max(diff, float(np.max(np.abs(sensor_force_numpy(params, s_np) - sensor_force(params, s_jit)))))
         lines.append(f"{n:>6} {t_np * 1e6:>10.1f} {t_jit * 1e6:>12.2f} {t_np / t_jit:>8.1f}x {diff:>11.1e}")
     text = "\n".join(lines)

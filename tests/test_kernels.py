@@ -6,8 +6,7 @@ import pytest
 from pourbench.sim import (PhysicsEnv, PourParams, PourState, advance, advance_numpy, advance_substeps, sensor_force,
                            sensor_force_numpy)
 
-FIELDS = ("theta", "omega", "alpha", "volume", "pending", "transit", "transit_rate", "flowing", "wet", "chunk_count",
-          "outflow", "jet_speed", "in_container", "spilled")
+FIELDS = PourState.FIELDS
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +68,11 @@ def test_substeps_equal_the_array_code_and_the_environment_uses_them(mixed, mixe
 def test_state_fields_are_rows_of_one_array(mixed):
     s = PourState.initial(mixed, 5.0)
     assert s.values.shape == (14, mixed.n) and (s.theta == 5.0).all()
+    # FIELDS names the rows in order: each field reads its own row
+    rows = PourState(np.arange(14.0)[:, None] * np.ones(mixed.n))
+    for row, name in enumerate(PourState.FIELDS):
+        flag = name in ("flowing", "wet")
+        assert (np.asarray(getattr(rows, name), float) == (1.0 if flag else row)).all(), name
     s.volume[0] = 1.0  # a float field is a view
     assert s.values[3, 0] == 1.0
     s.flowing = np.ones(mixed.n, bool)  # a flag is written through its setter

@@ -170,6 +170,10 @@ class PourState:
     in_container = _state_field(_kernels.S_IN_CONTAINER)
     spilled = _state_field(_kernels.S_SPILLED)
 
+    #: the fields in the order of their rows
+    FIELDS = ("theta", "omega", "alpha", "volume", "pending", "transit", "transit_rate", "flowing", "wet",
+              "chunk_count", "outflow", "jet_speed", "in_container", "spilled")
+
     def __init__(self, values: np.ndarray):
         values = np.asarray(values, dtype=float)
         if values.ndim != 2 or values.shape[0] != _kernels.N_STATE:
