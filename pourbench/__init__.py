@@ -7,7 +7,12 @@ cores, registry) <- :mod:`pourbench.eval` (scores, harness, results, figures);
 :mod:`pourbench.testing` holds the conformance checks.  See ``docs/design.md``.
 """
 
-from ._utils import retain_freed_memory
+# first, before anything loads numpy or torch: their CPU dispatch is read when they load
+from ._cpu import pin_cpu_paths
+
+pin_cpu_paths()
+
+from ._utils import retain_freed_memory  # noqa: E402
 
 __version__ = "0.5.0"
 __all__ = ["__version__", "retain_freed_memory"]

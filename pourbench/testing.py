@@ -30,6 +30,7 @@ import tempfile
 import joblib
 import numpy as np
 
+from . import _libm as libm
 from .data import PourDataset
 from .lab import simulate_lab
 from .methods import TAG_DEFAULTS, Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
@@ -136,7 +137,7 @@ class _ForceOffset(Environment):
 
     def step(self, theta):
         self._t += 1
-        return self.env.step(theta) + 0.3 * np.sin(0.05 * self._t + np.arange(self.n))
+        return self.env.step(theta) + 0.3 * libm.sin(0.05 * self._t + np.arange(self.n))
 
 
 # -- the checks ----------------------------------------------------------------------------
@@ -303,7 +304,7 @@ def check_batch_order_independent(generator: TrajectoryGenerator, dataset: PourD
     order = np.arange(len(sub))[::-1]
     r1 = _reference_rollout(generator, dataset)
     r2 = _rollout(g, sub, t_max, order=order)
-    back = np.argsort(order)
+    back = np.argsort(order, kind="stable")
     T = min(r1.theta.shape[1], r2.theta.shape[1])
     # float32 networks round a row by its place in the batch (blocked matrix products), and a
     # closed loop carries that rounding on: over ~1000 steps it moved theta by up to 2.3e-4 deg

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "pourbench"
 PUBLIC = ("pourbench.data", "pourbench.lab", "pourbench.methods", "pourbench.eval", "pourbench.eval.metrics",
           "pourbench.eval.records", "pourbench.eval.report", "pourbench.eval.harness", "pourbench.eval.card",
-          "pourbench.sim", "pourbench.testing", "pourbench.units")
+          "pourbench.sim", "pourbench.testing", "pourbench.units", "pourbench.cpu")
 
 
 def _module_name(path: Path) -> str:

@@ -193,7 +193,7 @@ def test_compare_names_every_differing_cell_and_the_reference_by_its_path(data, 
     assert main(["compare", str(copy), str(out)]) == 1
     text = capsys.readouterr().out
     assert f"| mean | cup | cup3 | 0 | paired_dtw | {before + 1.0:.6g} | {before:.6g} | 1 |" in text
-    assert "does not reproduce: paired_dtw differs by 1 (tolerance 0.05)" in text
+    assert "does not reproduce: mean NOT reproduced (promised exact to 1e-09 relative; paired_dtw differs by 1)" in text
     # no job in common: a line that says so, not a traceback; and the reference is named by its path
     other = tmp_path / "other"
     assert main(["run", "--methods", "knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
@@ -258,13 +258,55 @@ def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys
     shutil.copytree(out, copy)
     capsys.readouterr()
     assert main(["compare", str(copy), str(out)]) == 0
-    assert capsys.readouterr().out.strip().endswith("all within tolerance)")
+    assert capsys.readouterr().out.strip().endswith(
+        "(fpca-3, fpca-8: 28 values, 28 exactly, within 1e-09 relative)")
     p = next(copy.glob("jobs/fpca-3__*.json"))
     rec = json.loads(p.read_text())
     rec["metrics"]["w1_ratio"] += 0.2
     p.write_text(json.dumps(rec))
     assert main(["compare", str(copy), str(out)]) == 1
-    assert "does not reproduce: w1_ratio differs by 0.2" in capsys.readouterr().out
+    assert "does not reproduce: fpca-3 NOT reproduced (promised exact to 1e-09 relative; w1_ratio differs by 0.2)" \
+        in capsys.readouterr().out
+
+
+def _relabel(run_dir, method):
+    """The run's job files as if another registered method had written them."""
+    for p in (run_dir / "jobs").glob("*.json"):
+        rec = json.loads(p.read_text())
+        rec["method"], rec["config"]["method"] = method, method
+        p.write_text(json.dumps(rec))
+
+
+def test_compare_holds_each_method_to_its_promise_across_cpus(data, tmp_path, capsys):
+    """Methods without torch promise the same values (1e-9 relative: LAPACK); torch methods
+    (tag values_across_cpus="tolerance") each metric within the registry's tolerance."""
+    from pourbench.eval.report import compare_results
+
+    out = tmp_path / "r"
+    assert main(["run", "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+                 str(out), "--quiet"]) == 0
+
+    def moved(method, by):
+        ref, run = tmp_path / f"ref-{method}-{by}", tmp_path / f"run-{method}-{by}"
+        shutil.copytree(out, ref)
+        _relabel(ref, method)
+        shutil.copytree(ref, run)
+        p = next((run / "jobs").glob("*.json"))
+        rec = json.loads(p.read_text())
+        rec["metrics"]["w1_ratio"] *= 1 + by
+        p.write_text(json.dumps(rec))
+        return compare_results(run, ref)
+
+    assert moved("mean", 1e-12).reproduces  # LAPACK's last bits
+    c = moved("mean", 1e-6)
+    assert not c.reproduces and c.methods.promise.tolist() == ["exact"] and "mean NOT reproduced" in c.summary_line()
+    # phase-bc's w1_ratio tolerance is 0.05 (absolute): a 1e-3 relative move is kept, 50 % is not
+    c = moved("phase-bc", 1e-3)
+    assert c.reproduces and c.methods.promise.tolist() == ["tolerance"]
+    assert "within each metric's tolerance" in c.summary_line()
+    c = moved("phase-bc", 0.5)
+    assert not c.reproduces and "phase-bc NOT reproduced (promised within its tolerances; w1_ratio" in c.summary_line()
+    assert "| phase-bc | tolerance | 14 | 13 | NOT reproduced |" in c.to_markdown()
 
 
 def test_unknown_run_file_keys_are_refused(tmp_path, capsys):

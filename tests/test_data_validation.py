@@ -21,9 +21,10 @@ FT, TRACKER = f"ft/{TRIAL}.csv", f"tracker/{TRIAL}.csv"
 FIRST_POUR_ROW = 1002  # header, then 500 'empty' and 500 'initial' rows
 # content hashes of the sources below, computed with the readers as they were before
 # any of these checks existed: the checks must leave valid data bit for bit alone
-# pinned on the CI machine (x86-64 with AVX2, no AVX-512): numpy's float64 sin/cos/exp/log
-# take SIMD kernels on AVX-512 CPUs that differ from the C library in the last bit, and the
-# lab's chaotic pours carry such a bit into every later sample (docs/lab.md, "Reproducibility")
+# the same on every x86-64 CPU with AVX2 and FMA: the lab's and the readers' transcendental
+# functions are the C library's (pourbench._libm), not numpy's SIMD kernels, which differ in
+# the last bit on AVX-512 CPUs (tests/test_cpu_independence.py holds the source to that;
+# docs/lab.md, "Reproducibility across CPUs")
 LAB_HASH = "dee3dc2fde409559"
 READ_HASHES = {"raw": "db10cc5277bff798", "npz": LAB_HASH, "npy": "83e90dbe43afca44", "csv": "f121d21e26e64fc1"}
 

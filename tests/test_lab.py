@@ -58,13 +58,14 @@ def test_lab_version_enters_the_hash(small_dataset):
 def test_lab_v1_reproduces_the_first_dataset_bit_for_bit():
     from pourbench.lab import synthetic_dataset
 
-    # pinned on the CI machine (see LAB_HASH in test_data_validation.py: a CPU with AVX-512 draws another)
+    # the same on every x86-64 CPU with AVX2 and FMA (see LAB_HASH in test_data_validation.py)
     assert synthetic_dataset(seed=0, lab="v1").content_hash() == "0cd1418c66f36a15"
 
 
 def test_default_lab_is_bit_identical_to_its_array_code_version(default_dataset):
-    """The compiled 1 kHz loop and physics step (numba) give the dataset the array code gave
-    on this machine, bit for bit (the hash the numpy loop produced, pinned when it was replaced)."""
+    """The compiled 1 kHz loop and physics step (numba) give the dataset the array code gave,
+    bit for bit (the hash the numpy loop produced on an AVX2 CPU, pinned when it was replaced;
+    the same on AVX-512 CPUs since the lab's functions are the C library's)."""
     assert default_dataset.content_hash() == "58595b585aa7345a"
 
 

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import _libm as libm
 from ..units import N_PER_LBF
 from .._utils import atomic_dir
 from ._csv import CsvTable, read_csv_checked
@@ -80,13 +81,13 @@ def tilt_from_orientation(yaw, pitch, roll):
     ``(sin p cos r, -sin r, cos p cos r)``, whose angle in the pouring plane is the tilt.
     """
     p, r = np.radians(pitch), np.radians(roll)
-    return np.degrees(np.arctan2(np.sin(r), np.cos(p) * np.cos(r)))
+    return np.degrees(libm.arctan2(libm.sin(r), libm.cos(p) * libm.cos(r)))
 
 
 def roll_for_tilt(theta, pitch):
     """Inverse of :func:`tilt_from_orientation` for a given pitch (used by the lab)."""
     t, p = np.radians(theta), np.radians(pitch)
-    return np.degrees(np.arctan2(np.sin(t) * np.cos(p), np.cos(t)))
+    return np.degrees(libm.arctan2(libm.sin(t) * libm.cos(p), libm.cos(t)))
 
 
 def _magnitude_lbf(ft):

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _libm as libm
 from ..sim import PourParams, PourState, sensor_force
 from ..units import LAB_DT  # the demonstrations are simulated at the force sensor's 1 kHz
 from ._demonstrator_loop import _POLICY_FIELDS, demonstrator_steps
@@ -119,7 +120,7 @@ def simulate_demonstrations(params: PourParams, policy: PolicyParams, max_second
     weber_noise = policy.weber * rng.standard_normal(n)
     w0 = 2 * np.pi * _TREMOR_HZ
     zeta = 1 / (2 * _TREMOR_Q)
-    weber_keep = np.exp(-LAB_DT / _WEBER_CORRELATION_S)
+    weber_keep = libm.exp(-LAB_DT / _WEBER_CORRELATION_S)
     # the loop's own state, in _demonstrator_loop's order: 0 rest, 1 approach, 2 seek,
     # 3 regulate, 4 return, 5 pause between two pours, 6 set down (still), then done
     z = np.zeros(n)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .. import _libm as libm
 from .._utils import child_seeds
 from ..data import LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
 from ..sim import HIDDEN_FIELDS, MATERIALS, PourParams, cup_table
@@ -207,7 +208,7 @@ def _policies(meta: pd.DataFrame, seed) -> PolicyParams:
     onset = onset + rng.normal(0.0, 1.0, n) * practice_sd
     amount = meta["v_target_ml"].to_numpy()
     flow = (get("preferred_flow") * _lognormal(rng, n, FLOW_SPREAD)
-            * (meta["ctn_diameter_mm"].to_numpy() / 90.0) ** 0.7 * (amount / 150.0) ** 0.3)
+            * libm.power(meta["ctn_diameter_mm"].to_numpy() / 90.0, 0.7) * libm.power(amount / 150.0, 0.3))
     pause = rng.random(n) < 0.10
     two_pours = rng.random(n) < 0.06
     return PolicyParams(
@@ -266,12 +267,12 @@ def _raw_streams(meta, params, theta_1k, force_1k, n_steps, final_volume, seed) 
         m = int(np.floor((n - 1) * LAB_DT * TRACKER_HZ)) + 1
         t = np.arange(m) / TRACKER_HZ
         theta = np.interp(t, np.arange(n) * LAB_DT, theta_1k[i, :n])
-        pitch = rng.normal(0, 1.0) + 0.8 * np.sin(2 * np.pi * t / rng.uniform(3, 6))
+        pitch = rng.normal(0, 1.0) + 0.8 * libm.sin(2 * np.pi * t / rng.uniform(3, 6))
         yaw = rng.uniform(-20, 20) + rng.normal(0, 0.3) * t
         roll = roll_for_tilt(theta, pitch)
         lever_mm = params.lever_m[i] * 1000.0
-        pos = np.stack([lever_mm * np.cos(np.radians(theta)), np.zeros(m),
-                        -lever_mm * np.sin(np.radians(theta))], axis=1) + rng.normal(0, TRACKER_POS_NOISE, (m, 3))
+        pos = np.stack([lever_mm * libm.cos(np.radians(theta)), np.zeros(m),
+                        -lever_mm * libm.sin(np.radians(theta))], axis=1) + rng.normal(0, TRACKER_POS_NOISE, (m, 3))
         ang = np.stack([yaw, pitch, roll], axis=1) + rng.normal(0, TRACKER_ANGLE_NOISE, (m, 3))
         info = {k: row[k] for k in ("subject", "cup", "container", "material")}
         # the lab's protocol sheet: the material's nominal density, not this batch's

@@ -76,6 +76,10 @@ TAG_DEFAULTS = {
     "closed_loop": True,  # False: plans each whole trajectory in reset and plays it back
     "checkpoint_selection": False,  # keeps checkpoints_ / use_checkpoint(i): chosen by closed-loop validation
     "requires_torch": False,  # imports torch (the registry lists it; the CLI checks for it)
+    # what `pourbench compare` promises on another kind of CPU: "exact" (the same values, or within
+    # 1e-9 relative where LAPACK rounds), or "tolerance" (each metric within its stated tolerance:
+    # torch's kernels, MKL's among them, are not pinned to the same bits on every CPU)
+    "values_across_cpus": "exact",
     "cost": "light",  # scheduling hint: "heavy" methods' jobs start first, largest training set first
     "run_options": (),  # run-level options the method takes as parameters ("preset", "device")
     "harness_defaults": {},  # parameter defaults a benchmark run applies unless the user sets them

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from sklearn.preprocessing import StandardScaler
 
+from .. import _libm as libm
 from ._base import OpenLoopGenerator, TrajectoryGenerator
 from ._contextual import (N_NORMALISED, ContextRegressor, ParametricOpenLoop, duration_steps, nearest_demos, resample,
                           time_normalise)
@@ -56,7 +57,7 @@ class DMPGenerator(ParametricOpenLoop):
             y = th - th[0]
             dmp = DMP(self.n_basis, self.alpha_z, weights_fit=self.weights_fit).fit(y[:, None],
                                                                                    np.arange(y.size) * train.dt)
-            rows.append(np.concatenate([dmp.weights_[:, 0], [y[-1], y.max(), np.log(y.size)]]))
+            rows.append(np.concatenate([dmp.weights_[:, 0], [y[-1], y.max(), libm.log(y.size)]]))
         ref = DMP(self.n_basis, self.alpha_z).fit(np.zeros((3, 1)))
         self.alpha_x_, self.centers_, self.widths_ = ref.alpha_x_, ref.centers_, ref.widths_
         return np.array(rows)
@@ -126,7 +127,7 @@ class GMRGenerator(ParametricOpenLoop):
         self.z_ = self.z_scaler_.transform(train.context)
         self.seed_ = int(seed)
         self._local = {}
-        return np.log(train.lengths)[:, None]
+        return libm.log(train.lengths)[:, None]
 
     def _local_curve(self, neighbours) -> np.ndarray:
         key = tuple(sorted(int(i) for i in neighbours))
@@ -182,7 +183,7 @@ class FPCAGenerator(ParametricOpenLoop):
                          f"the training demonstrations ({len(train)}) or n_basis ({self.n_basis}), the smaller")
         curves = time_normalise([t - t[0] for t in train.theta_list()])
         self.fpca_ = FPCA(self.n_components, self.n_basis).fit(curves)
-        return np.column_stack([self.fpca_.transform(curves), np.log(train.lengths)])
+        return np.column_stack([self.fpca_.transform(curves), libm.log(train.lengths)])
 
     def _trajectories(self, P, contexts):
         steps = duration_steps(P[:, -1], contexts.t_max)
@@ -217,7 +218,7 @@ class ProMPGenerator(OpenLoopGenerator):
     def fit(self, train, seed: int = 0):
         curves = time_normalise([t - t[0] for t in train.theta_list()])
         self.promp_ = ProMP(self.n_basis, reg_covar=self.reg_covar, shrinkage=self.shrinkage).fit(
-            curves, context=train.context, outputs=np.log(train.lengths)[:, None])
+            curves, context=train.context, outputs=libm.log(train.lengths)[:, None])
         return self
 
     def plan(self, contexts):
@@ -359,7 +360,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
         self.gmr_ = GMR(self.n_components, reg_covar=self.reg_covar, random_state=seed).fit(np.concatenate(rows))
         self.q_return_ = float(np.median(q_peak))
         self.max_excursion_ = float(np.max(excursion))
-        self.duration_ = ContextRegressor(self.regressor, seed).fit(train.context, np.log(train.lengths)[:, None])
+        self.duration_ = ContextRegressor(self.regressor, seed).fit(train.context, libm.log(train.lengths)[:, None])
         return self
 
     def reset(self, contexts):
@@ -368,7 +369,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
         self._dt = contexts.dt
         # the return must fit before T_max: 6 time constants take any tilt to within 0.5 deg
         latest = contexts.t_max - 1 - int(np.ceil(6 * self.return_tau / contexts.dt))
-        self._limit = np.minimum(np.exp(self.duration_.predict(self._z)[:, 0]) * self.duration_margin,
+        self._limit = np.minimum(libm.exp(self.duration_.predict(self._z)[:, 0]) * self.duration_margin,
                                  max(latest, 1))
         self._returning = np.zeros(contexts.n, bool)
         self._t = 0

@@ -12,9 +12,12 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.kernel_ridge import KernelRidge
 from sklearn.linear_model import Ridge
+from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.model_selection import GridSearchCV, KFold
 from sklearn.neighbors import KNeighborsRegressor
 from sklearn.preprocessing import StandardScaler
+
+from .. import _libm as libm
 
 from ._base import Contexts, OpenLoopGenerator
 
@@ -29,6 +32,23 @@ def time_normalise(curves, n_points: int = N_NORMALISED) -> np.ndarray:
 
 def resample(curve, n_steps: int) -> np.ndarray:
     return np.interp(np.linspace(0.0, 1.0, n_steps), np.linspace(0.0, 1.0, len(curve)), curve)
+
+
+class LibmRBFKernelRidge(KernelRidge):
+    """scikit-learn's RBF kernel ridge with the kernel's ``exp`` from :mod:`pourbench._libm`.
+
+    scikit-learn's ``rbf_kernel`` calls numpy's ``exp``, whose AVX-512 kernel rounds other
+    bits than the C library; this computes the same kernel the same way (squared
+    distances, times ``-gamma``, exponentiated in place) with the C library's ``exp``, so
+    the fit is the one an AVX2 CPU makes, on every CPU.
+    """
+
+    def _get_kernel(self, X, Y=None):
+        if self.kernel != "rbf":
+            return super()._get_kernel(X, Y)
+        K = euclidean_distances(X, Y, squared=True)
+        K *= -(1.0 / X.shape[1] if self.gamma is None else self.gamma)
+        return libm.exp(K, out=K)
 
 
 class ContextRegressor:
@@ -49,7 +69,7 @@ class ContextRegressor:
         if self.kind == "kernel_ridge":
             grid = {"alpha": [1e-3, 1e-2, 1e-1, 1.0], "gamma": [0.02, 0.1, 0.5]}
             cv = KFold(min(3, n), shuffle=True, random_state=self.seed)
-            return GridSearchCV(KernelRidge(kernel="rbf"), grid, cv=cv)
+            return GridSearchCV(LibmRBFKernelRidge(kernel="rbf"), grid, cv=cv)
         if self.kind == "ridge":
             return Ridge(alpha=1.0)
         if self.kind == "knn":
@@ -89,7 +109,7 @@ class ParametricOpenLoop(OpenLoopGenerator):
 
 def duration_steps(log_steps, t_max) -> np.ndarray:
     """Steps from a regressed log-duration, within [10, t_max]."""
-    return np.clip(np.round(np.exp(log_steps)).astype(int), 10, t_max)
+    return np.clip(np.round(libm.exp(log_steps)).astype(int), 10, t_max)
 
 
 def nearest_demos(z_train: np.ndarray, z_query: np.ndarray, k: int) -> np.ndarray:

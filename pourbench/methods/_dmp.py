@@ -35,25 +35,27 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lstsq
 
-_LN2 = np.log(2.0)
+from .. import _libm as libm
+
+_LN2 = libm.log(2.0)
 
 
 def canonical_alpha(final_phase: float = 0.01) -> float:
     """``alpha_x`` such that ``x(tau) = final_phase``."""
-    return -np.log(final_phase)
+    return -libm.log(final_phase)
 
 
 def basis_centers_widths(n_basis: int, alpha_x: float):
     """Centres in phase (evenly spaced in time) and widths from their spacing."""
     t = np.linspace(0.0, 1.0, n_basis)
-    c = np.exp(-alpha_x * t)
+    c = libm.exp(-alpha_x * t)
     gaps = np.abs(np.diff(c))
     gaps = np.append(gaps, gaps[-1])
     return c, 4.0 * _LN2 / gaps**2
 
 
 def _features(x, centers, widths):
-    psi = np.exp(-widths * (x[..., None] - centers) ** 2)
+    psi = libm.exp(-widths * (x[..., None] - centers) ** 2)
     return psi / np.maximum(psi.sum(-1, keepdims=True), 1e-300) * x[..., None]
 
 
@@ -105,7 +107,7 @@ def fit_forcing_weights(t, Y, alpha_z, beta_z, alpha_x, centers, widths, *, weig
         raise ValueError(f"regularization must be >= 0, got {regularization!r}")
     tau = t[-1] - t[0]
     s = (t - t[0]) / tau
-    x = np.exp(-alpha_x * s)
+    x = libm.exp(-alpha_x * s)
     # second-order one-sided differences at the ends: first-order ones put a spurious
     # acceleration at t = 0 that the start of the rollout would reproduce as a dip
     yd = np.gradient(Y, t, axis=0, edge_order=2)
@@ -114,7 +116,7 @@ def fit_forcing_weights(t, Y, alpha_z, beta_z, alpha_x, centers, widths, *, weig
     f_target = tau**2 * ydd - alpha_z * (beta_z * (g - Y) - tau * yd)
     if weights_fit == "lsq":
         return _ridge(_features(x, centers, widths), f_target, regularization)
-    psi = np.exp(-widths * (x[:, None] - centers) ** 2)  # (n_steps, n_basis)
+    psi = libm.exp(-widths * (x[:, None] - centers) ** 2)  # (n_steps, n_basis)
     # one weighted least-squares fit per kernel, regressor x (the phase)
     num = (psi * x[:, None]).T @ f_target  # (n_basis, n_dims)
     den = (psi * x[:, None] ** 2).sum(0)[:, None]
@@ -173,7 +175,7 @@ def integrate(weights, y0, goal, tau, n_steps, alpha_z, beta_z, alpha_x, centers
             # semi-implicit Euler in normalised time s = t / tau (tau cancels)
             z = z + zdot * dt_rel
             y = y + z * dt_rel
-            x = x * np.exp(-alpha_x * dt_rel)
+            x = x * libm.exp(-alpha_x * dt_rel)
         out[:, k] = y
     return out
 

@@ -94,7 +94,7 @@ class FPCA:
         w_half = evecs @ np.diag(np.sqrt(np.maximum(evals, 1e-15))) @ evecs.T
         w_ihalf = evecs @ np.diag(1 / np.sqrt(np.maximum(evals, 1e-15))) @ evecs.T
         lam, u = np.linalg.eigh(w_half @ S @ w_half)
-        order = np.argsort(lam)[::-1]
+        order = np.argsort(lam, kind="stable")[::-1]
         lam, u = np.maximum(lam[order], 0.0), u[:, order]
         k = min(self.n_components, C.shape[0] - 1 if C.shape[0] > 1 else 1, C.shape[1])
         self.components_coef_ = (w_ihalf @ u[:, :k]).T  # (k, n_coef)

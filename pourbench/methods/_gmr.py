@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
-from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
+
+from .. import _libm as libm
 
 
 class GMR:
@@ -60,7 +61,7 @@ class GMR:
                 cf = cho_factor(c_gg, lower=True)
                 gain = cho_solve(cf, cov[np.ix_(g, o)]).T  # Sigma_og Sigma_gg^-1
                 cond_cov = cov[np.ix_(o, o)] - gain @ cov[np.ix_(g, o)]
-                logdet = 2 * np.log(np.diag(cf[0])).sum()
+                logdet = 2 * libm.log(np.diag(cf[0])).sum()
                 comps.append((mu[g], mu[o], cf, gain, cond_cov, logdet))
             self._cache[key] = (o, comps)
         return self._cache[key]
@@ -90,10 +91,10 @@ class GMR:
         for j, (mu_g, mu_o, cf, gain, _, logdet) in enumerate(comps):
             d = xs - mu_g
             sol = cho_solve(cf, d.T).T
-            log_r[:, j] = (np.log(self.gmm_.weights_[j]) - 0.5 * (d * sol).sum(1)
-                           - 0.5 * (logdet + k * np.log(2 * np.pi)))
+            log_r[:, j] = (libm.log(self.gmm_.weights_[j]) - 0.5 * (d * sol).sum(1)
+                           - 0.5 * (logdet + k * libm.log(2 * np.pi)))
             means[j] = mu_o + d @ gain.T
-        resp = np.exp(log_r - logsumexp(log_r, axis=1, keepdims=True))  # (n, K)
+        resp = libm.exp(log_r - libm.logsumexp(log_r, axis=1, keepdims=True))  # (n, K)
         mean = np.einsum("nk,kno->no", resp, means)
         out = mean * self.scale_[o] + self.mean_[o]
         if not return_cov:

@@ -74,7 +74,7 @@ class LSTMGenerator(TrajectoryGenerator):
 
     name = "lstm"
     # no closed-loop checkpoint selection: the paper has none (lstm-robust keeps it)
-    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True,
+    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "tolerance",
              "cost": "heavy", "run_options": ("preset", "device"),
              # a benchmark judges in its own environment (the physics, or one frc per split shared by
              # every method), so the method's own frc is not trained there; no bars inside workers

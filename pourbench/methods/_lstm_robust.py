@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .. import _libm as libm
 from ..units import DT
 from ._lstm import LSTMGenerator
 from ._presets import preset_schedule
@@ -44,7 +45,7 @@ STRATEGIES = ("dagger", "dart", "noise")
 def smooth_offsets(shape: tuple, sd: float, tau_steps: float, rng: np.random.Generator) -> np.ndarray:
     """Stationary AR(1) noise along the last axis: standard deviation ``sd``, correlation
     time ``tau_steps`` (steps)."""
-    a = float(np.exp(-1.0 / max(tau_steps, 1e-9)))
+    a = float(libm.exp(-1.0 / max(tau_steps, 1e-9)))
     eps = rng.standard_normal(shape) * sd * np.sqrt(1 - a * a)
     out = np.empty(shape)
     out[..., 0] = rng.standard_normal(shape[:-1]) * sd
@@ -119,8 +120,12 @@ class RobustLSTMGenerator(LSTMGenerator):
 
     @classmethod
     def get_test_params(cls):
+        # beta=0.5: half the expert's velocity in the one round keeps the visited states near the
+        # demos, so this briefly trained policy stops on its own whatever the CPU's last bits
+        # (with beta=0 it stopped on none of the 6 check rollouts with torch's AVX2 kernels and
+        # on some with its AVX-512 ones: a coin toss, not a property)
         return [{"preset": "smoke", "epochs": {"vel": 40, "stp": 20, "frc": 20}, "dagger_epochs": 10, "iterations": 1,
-                 "train_frc": False, "progress": False}]
+                 "beta": 0.5, "train_frc": False, "progress": False}]
 
     def __init__(self, strategy: str = "dagger", iterations: int = 2, dagger_epochs: int = 100, beta: float = 0.0,
                  correction_tau_s: float = 0.3, noise_deg: float = 1.0, noise_tau_s: float = 0.5,
@@ -148,7 +153,7 @@ class RobustLSTMGenerator(LSTMGenerator):
         xs[..., 0] += delta / sc.x_std[0]
         yv = y_vel
         if self.strategy == "dart":
-            yv = y_vel - (1 - np.exp(-DT / self.correction_tau_s)) * delta / sc.omega_std
+            yv = y_vel - (1 - libm.exp(-DT / self.correction_tau_s)) * delta / sc.omega_std
         return np.concatenate([x_vel, xv]), np.concatenate([y_vel, yv]), np.concatenate([x_stp, xs])
 
     def fit(self, train, seed: int = 0):
@@ -164,7 +169,7 @@ class RobustLSTMGenerator(LSTMGenerator):
         x_vel, y_vel, L_vel, x_stp, y_stp, L_stp = self.training_targets(train, sc)
         theta = train.padded("theta", "last")
         valid = np.arange(train.t_max)[None, :] < L[:, None]
-        gain = 1 - np.exp(-DT / self.correction_tau_s)
+        gain = 1 - libm.exp(-DT / self.correction_tau_s)
         env = self.force_model_.force_env(z)
         omega_demo = y_vel * sc.omega_std
         v_max = float(np.quantile(np.abs(omega_demo[:, :-1][np.arange(train.t_max - 1)[None, :] < (L - 1)[:, None]]),

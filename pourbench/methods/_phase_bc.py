@@ -46,6 +46,7 @@ import torch
 from scipy.signal import lfilter
 from torch import nn
 
+from .. import _libm as libm
 from ._base import Contexts, TrajectoryGenerator
 from ._final_rest import REST_DEG, stop_labels
 from ._progress import flow_rate, lowpass, poured_fraction, smoothing_gain
@@ -126,7 +127,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
     """
 
     name = "phase-bc"
-    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True,
+    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "tolerance",
              "harness_defaults": {"progress": False}, "result_neutral_params": ("progress",)}
     _parameter_constraints = {
         "hidden": [Interval(int, 1, 1024)], "epochs": [Interval(int, 1, 10_000)],
@@ -201,7 +202,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
 
     def _tilt_offsets(self, n: int, dt: float, rng) -> np.ndarray:
         """An AR(1) offset of the tilt input (std ``tilt_noise`` deg, ``TILT_NOISE_S`` correlation)."""
-        keep = np.exp(-dt / TILT_NOISE_S)
+        keep = libm.exp(-dt / TILT_NOISE_S)
         e = rng.normal(0.0, self.tilt_noise * np.sqrt(1 - keep ** 2), n)
         e[0] = rng.normal(0.0, self.tilt_noise)
         return lfilter([1.0], [1.0, -keep], e)
@@ -239,7 +240,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
                 S.append(state)
                 W.append(returning[r])
                 # an offset tilt steers back toward the demonstration (DART without an expert)
-                V.append(ahead[r] - (1.0 - np.exp(-dt / self.correction_s)) * offset[r, None])
+                V.append(ahead[r] - (1.0 - libm.exp(-dt / self.correction_s)) * offset[r, None])
             copy_err.append((omega[t] - omega[np.maximum(t - 1, 0)]) ** 2)
             rests.append(t0)
             holds.append(L - settle)
@@ -367,8 +368,8 @@ class PhaseBCPolicy(TrajectoryGenerator):
         with torch.no_grad():
             chunk = self.velocity_net_(torch.from_numpy(x)).double().numpy() * self.omega_scale_
         # temporal ensembling: older predictions weigh exp(decay * age) more than the newest
-        self._plan_sum *= np.exp(self.ensemble_decay)
-        self._plan_weight *= np.exp(self.ensemble_decay)
+        self._plan_sum *= libm.exp(self.ensemble_decay)
+        self._plan_weight *= libm.exp(self.ensemble_decay)
         self._plan_sum += chunk
         self._plan_weight += 1.0
         omega = self._plan_sum[:, 0] / self._plan_weight[:, 0]

@@ -66,13 +66,15 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, cholesky
 
+from .. import _libm as libm
+
 
 def rbf_basis(s, centers, width) -> np.ndarray:
     """Normalised Gaussian RBFs, shape ``(len(s), len(centers))``; rows sum to one."""
     s = np.asarray(s, float)
     logb = -0.5 * ((s[:, None] - centers[None, :]) / width) ** 2
     logb -= logb.max(1, keepdims=True)  # normalise in log space: no 0/0 far from every centre
-    b = np.exp(logb)
+    b = libm.exp(logb)
     return b / b.sum(1, keepdims=True)
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _libm as libm
 from ..units import G_MM
 
 
@@ -56,14 +57,14 @@ class CupGeometry:
         th = np.radians(np.atleast_1d(np.asarray(theta_deg, float)))[:, None]
         x = np.array([self.r_bottom, -self.r_bottom, self.r_top, -self.r_top])
         z = np.array([0.0, 0.0, self.height, self.height])
-        lip = -self.r_top * np.sin(th) + self.height * np.cos(th)
-        return -x * np.sin(th) + z * np.cos(th) - lip
+        lip = -self.r_top * libm.sin(th) + self.height * libm.cos(th)
+        return -x * libm.sin(th) + z * libm.cos(th) - lip
 
 
 def segment_area(r, c):
     """Area of the part of a disk of radius ``r`` with ``x >= c`` (broadcasting)."""
     u = np.clip(c / r, -1.0, 1.0)
-    return r * r * (np.arccos(u) - u * np.sqrt(1.0 - u * u))
+    return r * r * (libm.arccos(u) - u * np.sqrt(1.0 - u * u))
 
 
 def interior_volume_below(cup: CupGeometry, theta_deg, level_mm=0.0):
@@ -85,10 +86,10 @@ def interior_volume_below(cup: CupGeometry, theta_deg, level_mm=0.0):
     # midpoint rule over height; the integrand is continuous, so the error is ~1/N^2
     z = (np.arange(_N_SLICES) + 0.5) * (cup.height / _N_SLICES)
     r = cup.radius(z)[None, :]
-    sin_t = np.maximum(np.sin(th), 1e-12)
+    sin_t = np.maximum(libm.sin(th), 1e-12)
     # the plane  -x sin(t) + z cos(t) = c  passes ``level`` above the lip (x = r_top, z = H)
-    c = -cup.r_top * np.sin(th) + cup.height * np.cos(th) + level
-    x_cut = (z[None, :] * np.cos(th) - c) / sin_t
+    c = -cup.r_top * libm.sin(th) + cup.height * libm.cos(th) + level
+    x_cut = (z[None, :] * libm.cos(th) - c) / sin_t
     return segment_area(r, x_cut).sum(axis=1) * (cup.height / _N_SLICES)
 
 
@@ -108,13 +109,13 @@ def cylinder_retained_volume(radius: float, height: float, theta_deg):
     R, H = float(radius), float(height)
     out = np.zeros_like(th)
     below = th < np.pi / 2
-    k = np.tan(th[below])
+    k = libm.tan(th[below])
     upright = k <= H / (2 * R)
     vol = np.empty_like(k)
     vol[upright] = np.pi * R * R * (H - R * k[upright])
     kk = k[~upright]
     a = R - H / kk
-    seg = (2.0 / 3.0) * (R * R - a * a) ** 1.5 - a * (R * R * np.arccos(a / R) - a * np.sqrt(R * R - a * a))
+    seg = (2.0 / 3.0) * libm.power(R * R - a * a, 1.5) - a * (R * R * libm.arccos(a / R) - a * np.sqrt(R * R - a * a))
     vol[~upright] = kk * seg
     out[below] = vol
     return out
@@ -209,8 +210,8 @@ class StackedTables:
 # Gauss-Chebyshev nodes of the second kind: exact for sqrt(1 - x^2) times a polynomial
 _N_NODES = 16
 _K = np.arange(1, _N_NODES + 1)
-_CHEB_X = np.cos(_K * np.pi / (_N_NODES + 1))
-_CHEB_W = np.pi / (_N_NODES + 1) * np.sin(_K * np.pi / (_N_NODES + 1)) ** 2
+_CHEB_X = libm.cos(_K * np.pi / (_N_NODES + 1))
+_CHEB_W = np.pi / (_N_NODES + 1) * libm.sin(_K * np.pi / (_N_NODES + 1)) ** 2
 
 
 def opening_flow(head_mm, rim_radius_mm, theta_deg):
@@ -247,7 +248,7 @@ def opening_flow(head_mm, rim_radius_mm, theta_deg):
     R = np.asarray(rim_radius_mm, dtype=float)
     th = np.asarray(theta_deg, dtype=float)
     h, R, th = np.broadcast_arrays(h, R, th)
-    s = np.maximum(np.sin(np.radians(th)), 1e-9)
+    s = np.maximum(libm.sin(np.radians(th)), 1e-9)
     projection = np.where(th < 90.0, s, 1.0)
     weir = h < 2.0 * R * s
     u_max = np.where(weir, h / s, 2.0 * R)[..., None]

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _libm as libm
 from ..units import G_MM, G_SI, N_PER_LBF
 from . import _kernels
 from ._geometry import StackedTables, cup_table, opening_flow
@@ -204,7 +205,7 @@ def _landing_caught(params: PourParams, speed_mm_s, theta_deg):
     ``aim_mm`` plus that throw from the opening's centre.
     """
     th = np.radians(theta_deg)
-    horizontal = speed_mm_s * np.where(theta_deg < 90.0, 1.0, np.sin(th))
+    horizontal = speed_mm_s * np.where(theta_deg < 90.0, 1.0, libm.sin(th))
     throw = horizontal * np.sqrt(2.0 * params.drop_mm / G_MM)
     offset = np.abs(params.aim_mm + throw)
     return np.minimum(np.maximum((params.catch_radius_mm - offset) / STREAM_WIDTH_MM + 0.5, 0.0), 1.0)
@@ -327,18 +328,18 @@ def sensor_force_numpy(params: PourParams, state: PourState, omega=None, alpha=N
     mass = (params.cup_mass_g + params.rho * state.volume / 1000.0) / 1000.0  # kg
     L = params.lever_m
     # centre of mass at L (cos th, -sin th) in the vertical pouring plane (x out, z up)
-    ax = L * (-a * np.sin(th) - w * w * np.cos(th))
-    az = L * (-a * np.cos(th) + w * w * np.sin(th))
+    ax = L * (-a * libm.sin(th) - w * w * libm.cos(th))
+    az = L * (-a * libm.cos(th) + w * w * libm.sin(th))
     fx_w = mass * ax
     fz_w = mass * (az + G_SI)
     mdot = params.rho * state.outflow / 1e6  # kg/s
     push = mdot * state.jet_speed / 1000.0  # N
     past = state.theta >= 90.0
-    fx_w = fx_w + push * np.where(past, np.sin(th), 1.0)
-    fz_w = fz_w + push * np.where(past, np.cos(th), 0.0)
+    fx_w = fx_w + push * np.where(past, libm.sin(th), 1.0)
+    fz_w = fz_w + push * np.where(past, libm.cos(th), 0.0)
     # rotate into the sensor frame (tilted by th about the y axis)
-    fx = np.cos(th) * fx_w - np.sin(th) * fz_w
-    fz = np.sin(th) * fx_w + np.cos(th) * fz_w
+    fx = libm.cos(th) * fx_w - libm.sin(th) * fz_w
+    fz = libm.sin(th) * fx_w + libm.cos(th) * fz_w
     return np.stack([fx, np.zeros_like(fx), fz], axis=-1)
 
 

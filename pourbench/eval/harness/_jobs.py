@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from filelock import FileLock, Timeout
 
+from ..._cpu import cpu_paths
 from ... import __version__
 from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ...data import PourDataset, load, split
@@ -252,7 +253,9 @@ def _run_job(spec: JobSpec) -> dict:
                         "tuning": tuning, "device": params.get("device", "cpu"),
                         "intervals": {"w1_ratio": list(w1_interval)}, "judge": judge,
                         "not_available": not_available(metrics),
-                        "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train)}
+                        "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train),
+                        # the kernels this worker ran (compare: the exact promise assumes the AVX2 ones)
+                        "cpu": {k: v for k, v in cpu_paths().items() if k != "env"}}
         record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
                          "outcome_s": outcome_s}
         if spec.env != "physics":

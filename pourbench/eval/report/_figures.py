@@ -242,7 +242,7 @@ def plot_critical_difference(result: dict, path, title: str) -> None:
 
     methods, avg, cd = result["methods"], np.asarray(result["avg_rank"]), result["cd"]
     k = len(methods)
-    order = np.argsort(avg)
+    order = np.argsort(avg, kind="stable")
     fig, ax = subplots(figsize=(8, 1.2 + 0.28 * k))
     ax.set_xlim(1, k)
     ax.set_ylim(0, k + 2)

@@ -138,7 +138,7 @@ def metric_intervals(records: list[JobRecord], metric: str) -> dict:
 def holm(p_values) -> np.ndarray:
     """Holm's step-down adjusted p-values (same order as given)."""
     p = np.asarray(p_values, float)
-    order = np.argsort(p)
+    order = np.argsort(p, kind="stable")
     m = p.size
     adj = np.empty(m)
     running = 0.0
@@ -210,7 +210,7 @@ def rank_test(records: list[JobRecord], metric: str, lower_is_better: bool = Tru
         p = float("nan")
     q = NEMENYI_Q05.get(k)
     cd = float(q * np.sqrt(k * (k + 1) / (6 * n))) if q else float("nan")
-    order = np.argsort(avg)
+    order = np.argsort(avg, kind="stable")
     cliques = []
     for i in range(k):
         members = [methods[j] for j in order if avg[order[i]] <= avg[j] < avg[order[i]] + cd]

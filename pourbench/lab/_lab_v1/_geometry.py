@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ... import _libm as libm
+
 G_MM = 9810.0  # gravitational acceleration, mm/s^2
 
 _N_Z = 1200
@@ -45,7 +47,7 @@ class CupGeometry:
 def _segment_area(r, c):
     """Area of the part of a disk of radius ``r`` with ``x >= c`` (broadcasting)."""
     u = np.clip(c / r, -1.0, 1.0)
-    return r * r * (np.arccos(u) - u * np.sqrt(1.0 - u * u))
+    return r * r * (libm.arccos(u) - u * np.sqrt(1.0 - u * u))
 
 
 def retained_volume(cup: CupGeometry, theta_deg, offset_mm=0.0):
@@ -67,10 +69,10 @@ def retained_volume(cup: CupGeometry, theta_deg, offset_mm=0.0):
     # midpoint rule over height; the integrand is continuous, so error ~ 1/N^2
     z = (np.arange(_N_Z) + 0.5) * (cup.height / _N_Z)
     r = cup.radius(z)[None, :]
-    sin_t = np.maximum(np.sin(th), 1e-12)
+    sin_t = np.maximum(libm.sin(th), 1e-12)
     # plane:  -x sin(t) + z cos(t) <= c, through the lip (x = r_top, z = H)
-    c = -cup.r_top * np.sin(th) + cup.height * np.cos(th) + offset_mm
-    x_cut = (z[None, :] * np.cos(th) - c) / sin_t
+    c = -cup.r_top * libm.sin(th) + cup.height * libm.cos(th) + offset_mm
+    x_cut = (z[None, :] * libm.cos(th) - c) / sin_t
     area = _segment_area(r, x_cut)
     return area.sum(axis=1) * (cup.height / _N_Z)
 
@@ -79,14 +81,14 @@ def cylinder_retained_volume(radius: float, height: float, theta_deg):
     """Closed-form retained volume of a cylinder (DESIGN section 4)."""
     th = np.radians(np.atleast_1d(np.asarray(theta_deg, dtype=float)))
     R, H = float(radius), float(height)
-    k = np.tan(th)
+    k = libm.tan(th)
     out = np.empty_like(th)
     upright = k <= H / (2 * R)
     out[upright] = np.pi * R * R * (H - R * k[upright])
     kk = k[~upright]
     with np.errstate(divide="ignore", invalid="ignore"):
         a = R - H / kk
-        seg = (2.0 / 3.0) * (R * R - a * a) ** 1.5 - a * (R * R * np.arccos(a / R) - a * np.sqrt(R * R - a * a))
+        seg = (2.0 / 3.0) * libm.power(R * R - a * a, 1.5) - a * (R * R * libm.arccos(a / R) - a * np.sqrt(R * R - a * a))
     out[~upright] = np.where(th[~upright] >= np.pi / 2, 0.0, kk * seg)
     return out
 
@@ -160,9 +162,9 @@ def weir_flow(head_mm, rim_radius_mm, theta_deg, discharge_coeff):
     h = np.maximum(np.asarray(head_mm, dtype=float), 0.0)
     R = np.asarray(rim_radius_mm, dtype=float)
     # a near-level rim would be an infinitely wide weir: keep it at least 5 degrees
-    rise = 2.0 * R * np.maximum(np.sin(np.radians(theta_deg)), np.sin(np.radians(5.0)))
+    rise = 2.0 * R * np.maximum(libm.sin(np.radians(theta_deg)), libm.sin(np.radians(5.0)))
     y = h[..., None] * (1.0 - _GL_U**2)
     s = np.clip(2.0 * y / rise[..., None], 0.0, 2.0)  # y / (R sin) in [0, 2]
     width = 2.0 * R[..., None] * np.sqrt(np.maximum(0.0, 1.0 - (1.0 - s) ** 2))
-    integral = 2.0 * h**1.5 * (width * _GL_U**2 * _GL_WU).sum(axis=-1)
+    integral = 2.0 * libm.power(h, 1.5) * (width * _GL_U**2 * _GL_WU).sum(axis=-1)
     return discharge_coeff * np.sqrt(2.0 * G_MM) * integral

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ... import _libm as libm
 from ._geometry import G_MM, StackedTables, cup_table, weir_flow
 from ._materials import MATERIALS
 
@@ -168,19 +169,19 @@ def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -
     mass = (params.cup_mass_g + params.rho * state.volume / 1000.0) / 1000.0  # kg
     L = params.lever_m
     # centre of mass at L (cos th, -sin th) in the vertical pouring plane (x out, z up)
-    ax = L * (-a * np.sin(th) - w * w * np.cos(th))
-    az = L * (-a * np.cos(th) + w * w * np.sin(th))
+    ax = L * (-a * libm.sin(th) - w * w * libm.cos(th))
+    az = L * (-a * libm.cos(th) + w * w * libm.sin(th))
     fx_w = mass * ax
     fz_w = mass * (az + G_SI)
     # jet: mass flow leaves over the lip with speed ~ sqrt(2 g h); its reaction pushes
     # the cup back, so the sensor must push along the lip direction (cos th, -sin th)
     mdot = params.rho * state.outflow / 1e6  # kg/s
     lip_speed = 0.3  # m/s, typical for heads of a few mm
-    fx_w = fx_w + mdot * lip_speed * np.cos(th)
-    fz_w = fz_w - mdot * lip_speed * np.sin(th)
+    fx_w = fx_w + mdot * lip_speed * libm.cos(th)
+    fz_w = fz_w - mdot * lip_speed * libm.sin(th)
     # rotate into the sensor frame (tilted by th about the y axis)
-    fx = np.cos(th) * fx_w - np.sin(th) * fz_w
-    fz = np.sin(th) * fx_w + np.cos(th) * fz_w
+    fx = libm.cos(th) * fx_w - libm.sin(th) * fz_w
+    fz = libm.sin(th) * fx_w + libm.cos(th) * fz_w
     return np.stack([fx, np.zeros_like(fx), fz], axis=-1)
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ... import _libm as libm
 from ..._utils import child_seeds
 from ._demonstrator import LAB_DT, SUBJECTS, PolicyParams, simulate_demonstrations
 from ._geometry import cup_table
@@ -100,8 +101,8 @@ def _policies(meta: pd.DataFrame, params: PourParams, seed) -> PolicyParams:
         onset[i] = cup_table(rb, rt, h).critical_angle(v * 1000.0)
     onset = onset + params.stability_deg
     amount = meta["v_target_ml"].to_numpy()
-    flow = get("preferred_flow") * jitter() * (meta["ctn_diameter_mm"].to_numpy() / 90.0) ** 0.7 \
-        * (amount / 150.0) ** 0.3
+    flow = get("preferred_flow") * jitter() * libm.power(meta["ctn_diameter_mm"].to_numpy() / 90.0, 0.7) \
+        * libm.power(amount / 150.0, 0.3)
     return PolicyParams(
         approach_speed=get("approach_speed") * jitter(),
         approach_angle=onset * rng.uniform(0.97, 1.03, n) - get("margin") * jitter(),
@@ -148,12 +149,12 @@ def _raw_streams(meta, params, theta_1k, force_1k, n_steps, final_volume, seed) 
         m = int(np.floor((n - 1) * LAB_DT * 60.0)) + 1
         t = np.arange(m) / 60.0
         theta = np.interp(t, np.arange(n) * LAB_DT, theta_1k[i, :n])
-        pitch = rng.normal(0, 1.0) + 0.8 * np.sin(2 * np.pi * t / rng.uniform(3, 6))
+        pitch = rng.normal(0, 1.0) + 0.8 * libm.sin(2 * np.pi * t / rng.uniform(3, 6))
         yaw = rng.uniform(-20, 20) + rng.normal(0, 0.3) * t
         roll = roll_for_tilt(theta, pitch)
         lever_mm = params.lever_m[i] * 1000.0
-        pos = np.stack([lever_mm * np.cos(np.radians(theta)), np.zeros(m),
-                        -lever_mm * np.sin(np.radians(theta))], axis=1) + rng.normal(0, TRACKER_POS_NOISE, (m, 3))
+        pos = np.stack([lever_mm * libm.cos(np.radians(theta)), np.zeros(m),
+                        -lever_mm * libm.sin(np.radians(theta))], axis=1) + rng.normal(0, TRACKER_POS_NOISE, (m, 3))
         ang = np.stack([yaw, pitch, roll], axis=1) + rng.normal(0, TRACKER_ANGLE_NOISE, (m, 3))
         info = {k: row[k] for k in ("subject", "cup", "container", "material")}
         info.update(d_cup=2 * row.r_top_mm, h_cup=row.height_mm, d_ctn=row.ctn_diameter_mm,
