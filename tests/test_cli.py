@@ -307,6 +307,16 @@ def test_compare_holds_each_method_to_its_promise_across_cpus(data, tmp_path, ca
     c = moved("phase-bc", 0.5)
     assert not c.reproduces and "phase-bc NOT reproduced (promised within its tolerances; w1_ratio" in c.summary_line()
     assert "| phase-bc | tolerance | 14 | 13 | NOT reproduced |" in c.to_markdown()
+    # a job whose worker ran numpy's AVX-512 kernels is named: the exact promise assumes the AVX2 ones
+    native = tmp_path / "native"
+    shutil.copytree(out, native)
+    p = next((native / "jobs").glob("*.json"))
+    rec = json.loads(p.read_text())
+    assert rec["extra"]["cpu"]["numpy_avx512"] is False  # this test process pinned numpy, or has no AVX-512
+    rec["extra"]["cpu"]["numpy_avx512"] = True
+    p.write_text(json.dumps(rec))
+    c = compare_results(native, out)
+    assert c.reproduces and any("mean in" in d and "ran numpy's AVX-512 kernels" in d for d in c.differences)
 
 
 def test_unknown_run_file_keys_are_refused(tmp_path, capsys):
