@@ -11,8 +11,9 @@ dispatch; a compiled step costs what its arithmetic costs (``benchmarks/bench_ph
 
 Things that keep the two bit-identical, each checked by the tests:
 
-* ``np.radians(x)`` is ``x * (pi / 180)``; numpy's and numba's ``sin``/``cos``/``sqrt``
-  are the C library's on this platform;
+* ``np.radians(x)`` is ``x * (pi / 180)``; the array code's ``sin``/``cos`` are
+  :mod:`pourbench._libm`'s and numba's ``math.sin``/``math.cos`` the same C library
+  functions, on every CPU (numpy's own would be SVML's on AVX-512); ``sqrt`` is exact;
 * numpy sums the 16 quadrature terms of a row pairwise (eight running sums, then a
   tree); :func:`_sum16` does the same;
 * where the array code acts on the whole batch (``if params.chunked.any()``), the
