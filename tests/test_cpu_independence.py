@@ -35,7 +35,7 @@ CPU_DEPENDENT = set(_libm.UFUNCS) | {"exp2", "cbrt", "arcsinh", "arccosh", "arct
 INDIRECT = {"logsumexp", "softmax", "log_softmax", "expit", "rbf_kernel"}
 
 
-def _violations(path: Path) -> list[str]:
+def _violations(path: Path, root: Path = ROOT) -> list[str]:
     tree = ast.parse(path.read_text(), str(path))
     numpy_names = {"np", "numpy"}
     uses_torch = any(isinstance(n, (ast.Import, ast.ImportFrom)) and any(
@@ -43,7 +43,7 @@ def _violations(path: Path) -> list[str]:
         for n in ast.walk(tree))
     out = []
     for node in ast.walk(tree):
-        where = f"{path.relative_to(ROOT)}:{getattr(node, 'lineno', '?')}"
+        where = f"{path.relative_to(root)}:{getattr(node, 'lineno', '?')}"
         if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in numpy_names
                 and node.attr in CPU_DEPENDENT):
             out.append(f"{where} np.{node.attr}")
@@ -84,25 +84,15 @@ def test_the_source_check_finds_what_it_looks_for(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text("import numpy as np\nfrom scipy.special import logsumexp\n"
                    "a = np.exp(1.0)\nb = x ** 0.7\nc = y ** 2\nd = np.argsort(v)\ne = np.argsort(v, kind='stable')\n")
-    got = sorted(v.split(" ", 1)[1] for v in _violations_at(bad))
+    got = sorted(v.split(" ", 1)[1] for v in _violations(bad, root=tmp_path))
     assert got == sorted(["from scipy.special import logsumexp", "np.exp", "** 0.7", "argsort without kind="])
-
-
-def _violations_at(path):
-    global ROOT
-    saved, ROOT = ROOT, path.parent
-    try:
-        return _violations(path)
-    finally:
-        ROOT = saved
 
 
 def _c_library():
     name = ctypes.util.find_library("m")
     if name is None:
         pytest.skip("no C math library found by ctypes")
-    lib = ctypes.CDLL(name)
-    return lib
+    return ctypes.CDLL(name)
 
 
 C_NAMES = {"arcsin": "asin", "arccos": "acos", "arctan": "atan", "arctan2": "atan2", "power": "pow"}

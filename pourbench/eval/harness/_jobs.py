@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 from filelock import FileLock, Timeout
 
-from ..._cpu import cpu_paths
 from ... import __version__
+from ..._cpu import cpu_paths
 from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ...data import PourDataset, load, split
 from ...methods import get_method, get_method_class, rollout
