@@ -100,7 +100,7 @@ def main(argv=None):
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     from pourbench.data import split
-    from pourbench.eval.metrics import bootstrap_w1_ratio, dtw_matrix
+    from pourbench.eval.metrics import N_BOOT, dtw_matrix, resample_counts, w1_ratio_replicates
     from pourbench.lab import synthetic_dataset
     from pourbench.methods import LSTMGenerator, SequenceScaling, get_method, rollout, train_networks
     from pourbench.sim import PhysicsEnv, PourParams, advance, sensor_force
@@ -145,13 +145,15 @@ def main(argv=None):
     ms = mat.theta_list()
     D = dtw_matrix(ms, n_jobs=1)
     G = D + np.random.default_rng(0).uniform(0, 1, D.shape)
-    bootstrap_w1_ratio(D[:5, :5], G[:5, :5], n_boot=2)
-    tb = best(lambda: bootstrap_w1_ratio(D, G), 2)
     n = D.shape[0]
-    elems = n * (n - 1) / 2 + n * n
-    traffic = 200 * elems * (3 * 8 + 8 + 8)  # read value + two indices, write and read the weight
-    rows.append(("W1 bootstrap (389 trials, 200 resamples)", f"{tb:.2f} s", f"{traffic / 1e9:.1f} GB of traffic",
-                 traffic / rates["bandwidth"], tb))
+    counts = resample_counts(n, N_BOOT, 0)
+    w1_ratio_replicates(D[:5, :5], G[:5, :5], counts[:2, :5])
+    tb = best(lambda: w1_ratio_replicates(D, G, counts), 2)
+    # per resample: the h1 walk to its median (half of h1) and one pass over h1 and h2 merged
+    elems = 0.5 * n * (n - 1) / 2 + n * (n - 1) / 2 + n * (n - 1)
+    traffic = N_BOOT * elems * (8 + 2 * 8 + 8)  # value, two trial indices, which histogram
+    rows.append((f"W1 bootstrap ({n} trials, {N_BOOT} resamples)", f"{tb:.2f} s",
+                 f"{traffic / 1e9:.1f} GB of traffic", traffic / rates["bandwidth"], tb))
 
     # LSTM epoch: vel on the cup split's training trials (one epoch of the default preset)
     sc = SequenceScaling.from_dataset(train.recorded())

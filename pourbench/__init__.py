@@ -14,5 +14,5 @@ pin_cpu_paths()
 
 from ._utils import retain_freed_memory  # noqa: E402
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 __all__ = ["__version__", "retain_freed_memory"]

@@ -83,15 +83,17 @@ def register(monkeypatch, *names):
 
 _CONFIG_FIELDS = {"methods": "methods", "splits": "splits", "fold_mode": "folds", "folds": "folds", "seeds": "seeds",
                   "preset": "preset", "env": "env", "tune": "tune", "device": "device", "method_params": "params",
-                  "variants": "variants"}
+                  "variants": "variants", "reference": "reference"}
 
 
 def run_config(**kw):
     """``run_benchmark`` with the request as keywords: the ``RunConfig`` fields (and the
     old names ``fold_mode``, ``method_params``) go into one ``RunConfig``, the rest to the
-    harness."""
+    harness.  The human reference is left out unless asked for (``reference=True``): the
+    tests that count jobs count the methods' (tests/test_reference.py runs it)."""
     from pourbench.eval import RunConfig, run_benchmark
 
+    kw.setdefault("reference", False)
     fields = {_CONFIG_FIELDS[k]: kw.pop(k) for k in list(kw) if k in _CONFIG_FIELDS}
     if "splits" in fields:
         fields["splits"] = list(fields["splits"])

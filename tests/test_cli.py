@@ -140,7 +140,7 @@ def test_a_plugin_that_cannot_be_imported_is_a_usage_error(monkeypatch, capsys, 
     # the registry as a run file's check sees it: one installed plugin whose import fails
     monkeypatch.setattr("pourbench.eval.harness._runfile.available_methods", lambda: list(BUILTINS) + ["broken"])
     monkeypatch.setattr("pourbench.eval.harness._runfile.get_method_class", broken)
-    assert main(["run", "--methods", "broken", "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--no-reference", "--methods", "broken", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "method 'broken' (a plugin) cannot be imported: No module named 'broken_pkg'" in err
     assert err.count("\n") == 1 and not (tmp_path / "r").exists()
@@ -159,7 +159,8 @@ def test_usage_errors_import_no_torch(argv, tmp_path):
 
 def test_a_record_with_a_non_numeric_metric_is_named_and_left_out(data, tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["run", "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+    assert main(["run", "--no-reference",
+                 "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
                  str(out), "--quiet"]) == 0
     p = next(out.glob("jobs/knn__*.json"))
     rec = json.loads(p.read_text())
@@ -172,7 +173,8 @@ def test_a_record_with_a_non_numeric_metric_is_named_and_left_out(data, tmp_path
     assert main(["compare", str(out), str(out)]) == 0
     assert "not a number; left out" in capsys.readouterr().err
     # the run sets it aside and computes it again
-    assert main(["run", "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+    assert main(["run", "--no-reference",
+                 "--methods", "mean,knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
                  str(out), "--quiet"]) == 0
     assert "1 corrupt result file(s) were recomputed" in capsys.readouterr().out
     assert read_job(p).metrics["w1_ratio"] != "abc"
@@ -180,7 +182,8 @@ def test_a_record_with_a_non_numeric_metric_is_named_and_left_out(data, tmp_path
 
 def test_compare_names_every_differing_cell_and_the_reference_by_its_path(data, tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["run", "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+    assert main(["run", "--no-reference",
+                 "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
                  str(out), "--quiet"]) == 0
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
@@ -196,7 +199,8 @@ def test_compare_names_every_differing_cell_and_the_reference_by_its_path(data, 
     assert "does not reproduce: mean NOT reproduced (promised exact to 1e-09 relative; paired_dtw differs by 1)" in text
     # no job in common: a line that says so, not a traceback; and the reference is named by its path
     other = tmp_path / "other"
-    assert main(["run", "--methods", "knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+    assert main(["run", "--no-reference",
+                 "--methods", "knn", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
                  str(other), "--quiet"]) == 0
     capsys.readouterr()
     assert main(["compare", str(other), str(out)]) == 1
@@ -207,7 +211,7 @@ def test_compare_names_every_differing_cell_and_the_reference_by_its_path(data, 
 def test_a_variant_may_not_take_a_methods_name(tmp_path, capsys):
     run_file = tmp_path / "run.toml"
     run_file.write_text('[methods.knn]\nmethod = "mean"\n')
-    assert main(["run", "--config", str(run_file), "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--no-reference", "--config", str(run_file), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "variant 'knn' (mean) may not take the name of the method 'knn'" in err and err.count("\n") == 1
     assert not (tmp_path / "r").exists()
@@ -216,11 +220,11 @@ def test_a_variant_may_not_take_a_methods_name(tmp_path, capsys):
 def test_a_file_that_is_not_a_dataset_is_a_usage_error(tmp_path, capsys):
     bad = tmp_path / "notes.npz"
     bad.write_text("not a zip file")
-    assert main(["run", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--no-reference", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "not an .npz archive" in err and str(bad) in err and err.count("\n") == 1
     assert main(["data", "describe", str(bad)]) == 2
-    assert main(["run", "--data", str(tmp_path / "missing.npz")]) == 2
+    assert main(["run", "--no-reference", "--data", str(tmp_path / "missing.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
@@ -241,7 +245,8 @@ def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys
     run_file.write_text('splits = ["cup"]\ntune = false\n\n[methods.fpca-3]\nmethod = "fpca"\nn_components = 3\n\n'
                         '[methods.fpca-8]\nmethod = "fpca"\nn_components = 8\n')
     out = tmp_path / "r"
-    assert main(["run", "--config", str(run_file), "--data", str(data), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", "--no-reference",
+                 "--config", str(run_file), "--data", str(data), "--out", str(out), "--quiet"]) == 0
     recs = {r.method: r for r in map(read_job, (out / "jobs").glob("*.json"))}
     assert set(recs) == {"fpca-3", "fpca-8"}
     assert recs["fpca-3"].params == {"n_components": 3} and recs["fpca-8"].config["method"] == "fpca"
@@ -251,7 +256,8 @@ def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys
     again = build_config(run_file=out / "run.toml")
     assert again.data == str(Path(data).resolve()) and again.env == "physics"
     assert again.data_hash == load(data).content_hash()
-    asked = build_config(run_file=run_file, data=str(Path(data).resolve()))
+    asked = build_config(run_file=run_file, data=str(Path(data).resolve()), reference=False)
+    assert again.reference is False  # the run left the reference out, and says so
     assert dataclasses.replace(again, env="auto", data_hash=None) == asked
     # compare: identical copies reproduce; a value moved beyond its tolerance does not
     copy = tmp_path / "copy"
@@ -283,7 +289,8 @@ def test_compare_holds_each_method_to_its_promise_across_cpus(data, tmp_path, ca
     from pourbench.eval.report import compare_results
 
     out = tmp_path / "r"
-    assert main(["run", "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
+    assert main(["run", "--no-reference",
+                 "--methods", "mean", "--splits", "cup", "--no-tune", "--data", str(data), "--out",
                  str(out), "--quiet"]) == 0
 
     def moved(method, by):
@@ -322,7 +329,7 @@ def test_compare_holds_each_method_to_its_promise_across_cpus(data, tmp_path, ca
 def test_unknown_run_file_keys_are_refused(tmp_path, capsys):
     f = tmp_path / "r.toml"
     f.write_text("split = ['cup']\n")
-    assert main(["run", "--config", str(f)]) == 2
+    assert main(["run", "--no-reference", "--config", str(f)]) == 2
     assert "unknown key(s) split; accepted: methods, splits" in capsys.readouterr().err
 
 
@@ -373,6 +380,6 @@ def test_a_resume_with_nothing_to_do_rebuilds_neither_dataset_nor_figures(bench_
 def test_a_npy_that_is_not_an_array_is_a_usage_error(tmp_path, capsys):
     bad = tmp_path / "notes.npy"
     bad.write_text("just text")
-    assert main(["run", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--no-reference", "--methods", "knn", "--data", str(bad), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pourbench: error: ") and str(bad) in err and err.count("\n") == 1

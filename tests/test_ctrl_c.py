@@ -17,7 +17,7 @@ from tests.fakes import SPLITS3
 def test_ctrl_c_is_one_line_exit_130_and_a_rerun_gives_the_uninterrupted_results(bench_data, reference_run,
                                                                                   tmp_path, when):
     out = tmp_path / "interrupted"
-    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-tune", "--methods", "mean,knn",
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods", "mean,knn",
            "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
     # SIGINT's default disposition in the child, as a shell gives a job it starts: a test
     # process that ignores SIGINT (an earlier test's library may leave it so) would pass the
@@ -54,7 +54,8 @@ def test_ctrl_c_while_the_report_is_written_keeps_every_record(bench_data, refer
         raise KeyboardInterrupt  # ... and Ctrl-C before the figures
 
     out = tmp_path / "r"
-    argv = ["run", "--no-tune", "--methods", "mean,knn", "--splits", ",".join(SPLITS3), "--data", str(bench_data),
+    argv = ["run", "--no-reference",
+            "--no-tune", "--methods", "mean,knn", "--splits", ",".join(SPLITS3), "--data", str(bench_data),
             "--out", str(out), "--jobs", "1", "--quiet", "--figures", str(tmp_path / "figs")]
     monkeypatch.setattr("pourbench.eval.harness._run.write_outputs", interrupted)
     assert main(argv) == 130

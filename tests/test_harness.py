@@ -122,6 +122,20 @@ def test_learned_force_environment_run(bench_data, tmp_path):
     assert set(df.env) == {"frc"} and (df.metric == "pour_error_pct").sum() == 2
     # the frc network is trained once per (split, fold, seed) and shared by the methods
     assert len(list((tmp_path / "frc" / "cache").glob("frc-*.joblib"))) == 1
+    # the judge is checked where it judges: its error on the held-out trials, recomputed here
+    import joblib
+
+    from pourbench.data import load, split
+
+    rec = read_job(next((tmp_path / "frc" / "jobs").glob("mean__*.json")))
+    frc = joblib.load(next((tmp_path / "frc" / "cache").glob("frc-judge-*.joblib")))
+    _, test = split(load(bench_data), rec.split, rec.fold)
+    judge = rec.extra["judge"]
+    assert judge["frc_tested_on"] == len(test) == rec.n_test
+    assert judge["frc_test_mse_lbf2"] == pytest.approx(frc.error(test.recorded()))
+    assert judge["frc_test_mse_lbf2"] != judge["frc_training_mse_lbf2"]
+    report = (tmp_path / "frc" / "report.md").read_text()
+    assert "held-out error" in report and f"{judge['frc_test_mse_lbf2']:.3g}" in report
 
 
 def test_jobs_runlongest_first(bench_data):
@@ -132,7 +146,8 @@ def test_jobs_runlongest_first(bench_data):
     from pourbench.eval import RunConfig
 
     specs = plan_jobs(ds, bench_data, ds.content_hash(),
-                      RunConfig(["mean", "lstm"], splits=list(SPLITS3), seeds=1, preset="smoke"), "/tmp/unused", 1)
+                      RunConfig(["mean", "lstm"], reference=False, splits=list(SPLITS3), seeds=1,
+                                preset="smoke"), "/tmp/unused", 1)
     order = longest_first(specs, ds)
     assert sorted(order, key=id) == sorted(specs, key=id)
     assert [s.method for s in order] == ["lstm"] * 3 + ["mean"] * 3
@@ -179,7 +194,8 @@ def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, caps
     from pourbench.cli import main
 
     out = tmp_path / "r"
-    assert main(["run", "--no-tune", "--data", str(bench_data), "--methods", "mean,knn", "--splits", ",".join(SPLITS3),
+    assert main(["run", "--no-reference",
+                 "--no-tune", "--data", str(bench_data), "--methods", "mean,knn", "--splits", ",".join(SPLITS3),
                  "--out", str(out), "--jobs", "1", "--profile", "--quiet"]) == 0
     table = (out / "time_breakdown.md").read_text()
     assert (out / "profile.txt").exists() and table in capsys.readouterr().out
@@ -189,7 +205,7 @@ def test_profile_writes_a_time_breakdown_that_adds_up(bench_data, tmp_path, caps
     for p in (out / "jobs").glob("*.json"):
         rec = json.loads(p.read_text())
         walls[rec["method"]] += rec["wall_s"]
-        assert set(rec["timing"]) == {"tune_s", "fit_s", "rollout_s", "dtw_scores_s", "outcome_s"}
+        assert set(rec["timing"]) == {"tune_s", "fit_s", "rollout_s", "dtw_scores_s", "bootstrap_s", "outcome_s"}
     for name, wall in walls.items():
         assert rows[name][-1] == pytest.approx(wall, abs=0.06)  # total column
         assert sum(rows[name][:-1]) == pytest.approx(wall, abs=0.04)  # phases + other
@@ -226,7 +242,8 @@ def test_stochastic_methods_run_every_seed_deterministic_ones_once(bench_data):
     from pourbench.eval import RunConfig
 
     specs = plan_jobs(ds, bench_data, ds.content_hash(),
-                      RunConfig(["mean", "gmr", "lstm"], splits=list(SPLITS3[:1]), seeds=3, preset="smoke"),
+                      RunConfig(["mean", "gmr", "lstm"], reference=False, splits=list(SPLITS3[:1]), seeds=3,
+                                preset="smoke"),
                       "/tmp/unused", 1)
     seeds = {m: sorted(s.seed for s in specs if s.method == m) for m in ("mean", "gmr", "lstm")}
     assert seeds == {"mean": [0], "gmr": [0, 1, 2], "lstm": [0, 1, 2]}
@@ -265,7 +282,8 @@ def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, t
     # whose generation is tested elsewhere
     halves = {k: save(bench_dataset.subset(np.arange(k, len(bench_dataset), 2)), tmp_path / f"half{k}.npz")
               for k in (0, 1)}
-    kw = dict(config=RunConfig(["mean", "knn"], splits=["material", "cup+material"], tune=False), progress=False,
+    kw = dict(config=RunConfig(["mean", "knn"], reference=False, splits=["material", "cup+material"], tune=False),
+              progress=False,
               datasets=halves)
     both = run_robustness([0, 1], tmp_path, figures_dir=tmp_path / "figs", **kw)
     assert list(both) == ["w1_ratio", "pour_error_pct"]

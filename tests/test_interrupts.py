@@ -17,7 +17,7 @@ from tests.fakes import SPLITS3
 @pytest.mark.parametrize("when", ["h1", "first_job", "mid_run"])
 def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference_run, tmp_path, when):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-tune", "--methods", "mean,knn",
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods", "mean,knn",
            "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True)
     deadline = time.time() + 120
@@ -47,7 +47,7 @@ def test_workers_end_soon_after_their_run_is_killed(bench_data, tmp_path):
     import psutil
 
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-tune", "--methods", "mean,knn,dmp",
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods", "mean,knn,dmp",
            "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "2", "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True)
     parent = psutil.Process(proc.pid)

@@ -82,7 +82,8 @@ def test_physics_on_recordings_is_a_usage_error_before_anything_is_written(recor
     assert resolve_env("auto", load(recording)) == "frc"
     assert not has_ground_truth(load(recording)) and has_ground_truth(conformance_dataset())
     out = tmp_path / "never"
-    code = main(["run", "--data", str(recording), "--env", "physics", "--methods", "mean", "--out", str(out),
+    code = main(["run", "--no-reference",
+                 "--data", str(recording), "--env", "physics", "--methods", "mean", "--out", str(out),
                  "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("pourbench: error:")
@@ -120,9 +121,12 @@ def test_lab_seed_is_a_run_option_recorded_in_run_toml(tmp_path):
 
 
 def _verdict_rec(method, split, seed, w1, interval):
+    """A job whose recorded W1 replicates give ``interval`` (their median at ``w1``)."""
+    lo, hi = interval
+    reps = np.interp(np.linspace(0, 1, 400), [0, 0.025, 0.5, 0.975, 1], [lo - 0.01, lo, w1, hi, hi + 0.01])
     return JobRecord(key=f"{method}{split}{seed}", status="ok", method=method, split=split, fold=["f"], seed=seed,
                      env="frc", preset="default", metrics={"w1_ratio": w1},
-                     extra={"intervals": {"w1_ratio": list(interval)}})
+                     extra={"bootstrap": {"w1_ratio": {"replicates": reps.tolist()}}})
 
 
 RULE = {"method": "lstm", "success_below": 0.5, "failure_above": 1.0,
@@ -131,9 +135,16 @@ RULE = {"method": "lstm", "success_below": 0.5, "failure_above": 1.0,
 
 def test_verdict_rule_known_answers():
     assert verdict_of(0.1, 0.49, RULE) == "success"
-    assert verdict_of(0.1, 0.5, RULE) == "acceptable"  # the bound is not below 0.5
-    assert verdict_of(0.9, 1.4, RULE) == "acceptable"
+    assert verdict_of(0.1, 0.5, RULE) == "inconclusive"  # the bound is not below 0.5: straddles it
+    assert verdict_of(0.5, 1.0, RULE) == "acceptable"  # within [0.5, 1.0]
+    assert verdict_of(0.6, 0.9, RULE) == "acceptable"
+    assert verdict_of(0.9, 1.4, RULE) == "inconclusive"
+    assert verdict_of(0.1, 3.0, RULE) == "inconclusive"
     assert verdict_of(1.01, 3.0, RULE) == "failure"
+    # 0.5.0's rule, kept to redraw its table: a straddling interval was "acceptable"
+    old = {**RULE, "straddling": "acceptable"}
+    assert verdict_of(0.9, 1.4, old) == "acceptable" and verdict_of(0.1, 0.49, old) == "success"
+    assert "straddling must be one of" in " ".join(check_verdict_rule({**RULE, "straddling": "maybe"}))
     assert check_verdict_rule(RULE) == []
     bad = {**RULE, "success_below": 2.0, "paper": {"cup": "great", "bowl": "success"}, "extra": 1}
     problems = " ".join(check_verdict_rule(bad))
@@ -143,16 +154,20 @@ def test_verdict_rule_known_answers():
 
 def test_verdict_table_puts_the_rule_beside_the_paper():
     recs = [_verdict_rec("lstm", "cup", 0, 0.3, (0.2, 0.4)), _verdict_rec("lstm", "material", 0, 0.8, (0.6, 1.2)),
-            _verdict_rec("lstm", "cup+material", 0, 2.0, (1.5, 2.5)), _verdict_rec("dmp", "cup", 0, 1.5, (1.2, 1.9))]
-    text = "\n".join(verdict_markdown(recs, RULE))
+            _verdict_rec("lstm", "cup+material", 0, 2.0, (1.5, 2.5)), _verdict_rec("dmp", "cup", 0, 1.5, (1.2, 1.9)),
+            _verdict_rec("lstm", "container", 0, 0.7, (0.55, 0.9))]
+    rule = {**RULE, "paper": {**RULE["paper"], "container": "acceptable"}}
+    text = "\n".join(verdict_markdown(recs, rule))
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
             for line in text.splitlines() if line.startswith("| ") and not line.startswith("| split")}
     assert rows["cup"][:4] == ["success", "0.3 [0.2, 0.4]", "success", "yes"]
     assert rows["cup"][4] == "success"  # the one seed's own interval
     assert rows["cup"][5] == "1.5 [1.2, 1.9] failure"
-    assert rows["material"][2:4] == ["acceptable", "no"]
+    # an inconclusive cell never agrees with the paper, even where the paper said "success"
+    assert rows["material"][2:4] == ["inconclusive", "cannot tell"]
+    assert rows["container"][2:4] == ["acceptable", "yes"]
     assert rows["cup+material"][2:4] == ["failure", "yes"]
-    assert "agrees with the paper's verdict on 2 of 3 splits" in text
+    assert "agrees with the paper's verdict on 3 of 4 splits (1 inconclusive)" in text
     assert "by eye" in text
 
 
@@ -195,7 +210,8 @@ def test_the_example_recording_runs_end_to_end_from_raw_streams(tmp_path, capsys
     raw = ROOT / "examples" / "recordings" / "raw"
     assert not has_ground_truth(load(raw))
     out = tmp_path / "example"
-    code = main(["run", "--data", str(raw), "--methods", "mean,dmp", "--splits", "cup,cup+container+material",
+    code = main(["run", "--no-reference",
+                 "--data", str(raw), "--methods", "mean,dmp", "--splits", "cup,cup+container+material",
                  "--preset", "smoke", "--out", str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err
     records, failed = load_records(job_files(out))

@@ -70,26 +70,56 @@ def test_bootstrap_interval_brackets_the_estimate_and_collapses_on_constant_data
     assert ci == cell_intervals(recs, "pour_error_pct")  # deterministic
 
 
-def test_intervals_widen_by_the_spread_of_the_seeds():
+def _with_w1_bootstrap(rec, replicates):
+    """A record as a job writes it: its W1-ratio replicates on the shared trial resamples."""
+    rec.extra = {"bootstrap": {"w1_ratio": {"replicates": list(map(float, replicates))}}}
+    return rec
+
+
+def test_intervals_resample_the_seeds_with_the_trials_instead_of_widening():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 30, 50)
     same = [_rec("a", "cup", s, x, x, 0.1) for s in range(3)]
-    # seeds that pour 0, 5 and 10 points worse on every trial: the trial bootstrap moves by
-    # the mean shift (5) and the t-interval of the seeds (sd 5) widens it on both sides
+    # seeds that pour 0, 5 and 10 points worse on every trial: the cell's replicates are the
+    # seed mean of a resample of seeds and trials together, not a trial interval plus a t term
     shifted = [_rec("b", "cup", s, x + 5 * s, x, 0.1) for s in range(3)]
     ci = cell_intervals(same + shifted, "pour_error_pct")
-    h = stats.t.ppf(0.975, 2) * 5 / np.sqrt(3)
     est_a, lo_a, hi_a = ci["a", "cup"]
-    assert ci["b", "cup"] == pytest.approx((est_a + 5, lo_a + 5 - h, hi_a + 5 + h))
-    # W1: the jobs' bounds averaged, then widened the same way (and never below 0)
-    w1 = [_rec("m", "cup", s, x, x, 0.1 * (s + 1)) for s in range(3)]
-    for r in w1:
-        v = r.metrics["w1_ratio"]
-        r.extra = {"intervals": {"w1_ratio": [v - 0.05, v + 0.05]}}
-    from pourbench.eval import w1_intervals
+    est_b, lo_b, hi_b = ci["b", "cup"]
+    assert est_b == pytest.approx(est_a + 5)
+    assert hi_b - lo_b > hi_a - lo_a + 4  # the seeds' spread is in it
+    assert lo_b <= est_b <= hi_b and lo_a <= est_a <= hi_a
+    # an independent computation: draw seeds, draw trials, take medians, shift the percentiles
+    from pourbench.eval import N_BOOT, resample_counts, resample_key, seed_counts, shifted_percentile_interval
 
-    h = stats.t.ppf(0.975, 2) * 0.1 / np.sqrt(3)
-    assert w1_intervals(w1)["m", "cup"] == pytest.approx((0.2, max(0.15 - h, 0.0), 0.25 + h))
+    counts = resample_counts(50, N_BOOT, resample_key("cup", ("f",)))
+    seeds = seed_counts(3, N_BOOT, resample_key("cup", ("f",)))
+    per_seed = np.array([[np.median(np.repeat(x + 5 * s, c)) for c in counts] for s in range(3)])
+    drawn = np.array([per_seed[np.repeat(np.arange(3), k), b].mean() for b, k in enumerate(seeds)])
+    reps = per_seed.mean(0) + np.sqrt(3 / 2) * (drawn - per_seed.mean(0))
+    assert (lo_b, hi_b) == pytest.approx(shifted_percentile_interval(est_b, reps, bounds=(0.0, np.inf)), rel=1e-12)
+
+
+def test_w1_cell_interval_combines_the_jobs_replicates_and_holds_its_estimate():
+    from pourbench.eval import seed_counts, shifted_percentile_interval, w1_intervals
+
+    rng = np.random.default_rng(0)
+    recs = []
+    for s in range(3):
+        r = _rec("m", "cup", s, [1.0] * 5, [1.0] * 5, 0.1 * (s + 1))
+        recs.append(_with_w1_bootstrap(r, 0.1 * (s + 1) + 0.05 + rng.exponential(0.02, 200)))
+    est, lo, hi = w1_intervals(recs)["m", "cup"]
+    assert est == pytest.approx(0.2) and lo <= est <= hi
+    from pourbench.eval import resample_key
+
+    k = seed_counts(3, 200, resample_key("cup", ("f",)))
+    per_seed = np.array([r.extra["bootstrap"]["w1_ratio"]["replicates"] for r in recs])
+    combined = per_seed.mean(0) + np.sqrt(3 / 2) * ((k * per_seed.T).sum(1) / 3 - per_seed.mean(0))
+    assert (lo, hi) == pytest.approx(shifted_percentile_interval(0.2, combined, bounds=(0.0, np.inf)))
+    # a record written before 0.6.0 (no replicates) leaves its cell without an interval
+    recs[0].extra = {"intervals": {"w1_ratio": [0.0, 1.0]}}
+    assert ("m", "cup") not in w1_intervals(recs)
+
 
 def test_significance_section_names_only_significant_pairs():
     rng = np.random.default_rng(0)
@@ -115,44 +145,16 @@ def test_rank_agreement_known_taus_and_the_orderings_that_hold():
     for recs, ivs in ((draw0, ([0.05, 0.15], [0.18, 0.22], [0.25, 0.35])),
                       (draw1, ([0.05, 0.15], [0.2, 0.6], [0.2, 0.4]))):
         for r, iv in zip(recs, ivs):
-            r.extra = {"intervals": {"w1_ratio": iv}}
+            _with_w1_bootstrap(r, _replicates_spanning(r.metrics["w1_ratio"], *iv))
     res = rank_agreement({0: draw0, 1: draw1})
     assert res["per_split"]["cup"]["flipped_but_resolved"] == [("b", "c")]
 
 
-def test_w1_bootstrap_brackets_the_score_and_ignores_duplicate_pairs():
-    from pourbench.eval import bootstrap_w1_ratio, matrix_scores
-
-    rng = np.random.default_rng(0)
-    x = rng.normal(size=(30, 1))
-    D = np.abs(x - x.T)
-    G = np.abs(x + 1.5 - x.T)
-    w1 = matrix_scores(D, G)[0]["w1_ratio"]
-    lo, hi = bootstrap_w1_ratio(D, G, n_boot=300)
-    assert lo < w1 < hi
-    # replaying the demonstrations: the interval covers the point estimate; a bootstrap that
-    # let a trial drawn twice add a zero-distance pair to h1 would be biased below it
-    w1_self = matrix_scores(D, D)[0]["w1_ratio"]
-    lo0, hi0 = bootstrap_w1_ratio(D, D, n_boot=300)
-    assert lo0 <= w1_self <= hi0 and hi0 < lo
-
-
-@pytest.mark.parametrize("n, rounding", [(2, None), (7, None), (40, None), (25, 1)])
-def test_w1_bootstrap_from_counts_equals_resampling_the_arrays(n, rounding):
-    """The compiled bootstrap (weights on arrays sorted once) against building each
-    resample's h1 and h2 and calling scipy; ties (rounded distances) included."""
-    from pourbench.eval.metrics import bootstrap_w1_ratio, bootstrap_w1_ratio_reference
-
-    rng = np.random.default_rng(n)
-    x = rng.normal(size=(n, 1))
-    D = np.abs(x - x.T)
-    G = np.abs(x + rng.normal(0.5, 0.5, (n, 1)) - x.T)
-    if rounding is not None:
-        D, G = np.round(D, rounding), np.round(G, rounding)
-    for seed in range(3):
-        got = bootstrap_w1_ratio(D, G, n_boot=50, seed=seed)
-        want = bootstrap_w1_ratio_reference(D, G, n_boot=50, seed=seed)
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+def _replicates_spanning(estimate, lo, hi, n=400):
+    """Replicates whose shifted percentile interval about ``estimate`` is ``[lo, hi]``
+    (median at ``estimate``; 2.5 % and 97.5 % quantiles at the ends)."""
+    q = np.linspace(0, 1, n)
+    return np.interp(q, [0, 0.025, 0.5, 0.975, 1], [lo - 0.01, lo, estimate, hi, hi + 0.01])
 
 
 def test_summary_names_exactly_the_rank_differences_beyond_the_cd():
@@ -181,7 +183,7 @@ def test_split_orderings_mark_only_what_the_intervals_and_tests_resolve():
     recs = [_rec("good", "cup", 0, base - 3, base, 0.1), _rec("bad", "cup", 0, base, base, 0.3),
             _rec("twin", "cup", 0, base + rng.normal(0, 0.01, 40), base, 0.35)]
     for r, iv in zip(recs, ([0.05, 0.2], [0.25, 0.5], [0.3, 0.6])):
-        r.extra = {"intervals": {"w1_ratio": iv}}
+        _with_w1_bootstrap(r, _replicates_spanning(r.metrics["w1_ratio"], *iv))
     ordered, flags = split_orderings(recs, "pour_error_pct")["cup"]
     assert [m for m, _ in ordered][0] == "good" and flags[0] and not flags[1]  # bad vs twin: noise
     ordered, flags = split_orderings(recs, "w1_ratio")["cup"]
@@ -226,7 +228,7 @@ def test_resolved_pairs_cover_every_pair_not_only_neighbours():
 
     recs = [_rec(m, "cup", 0, [1.0, 2.0], [1.0, 1.0], w) for m, w in (("a", 0.1), ("b", 0.3), ("c", 0.45))]
     for r, iv in zip(recs, ([0.05, 0.2], [0.15, 0.5], [0.3, 0.6])):
-        r.extra = {"intervals": {"w1_ratio": iv}}
+        _with_w1_bootstrap(r, _replicates_spanning(r.metrics["w1_ratio"], *iv))
     assert resolved_pairs(recs, "w1_ratio") == {"cup": {frozenset(("a", "c"))}}
     assert split_orderings(recs, "w1_ratio")["cup"][1] == [False, False]  # a ≈ b ≈ c, yet a < c
 
@@ -242,9 +244,9 @@ def test_mean_metrics_bootstrap_their_trial_mean():
     se = np.sqrt(0.75 * 0.25 / 40)  # the binomial standard error the bootstrap should approach
     assert hi - lo == pytest.approx(2 * 1.96 * se, rel=0.2)
     assert ci["b", "cup"] == (1.0, 1.0, 1.0)
-    # seeds that disagree widen a fraction's interval, but never past [0, 1]
+    # seeds that disagree widen a fraction's interval (their draws are resampled), within [0, 1]
     recs = [_rec("c", "cup", s, [5.0] * 40, [1.0] * 40, 0.1) for s in range(3)]
     for r, p in zip(recs, (0.1, 0.9, 0.95)):
         r.per_trial["stopped"] = [1.0] * int(40 * p) + [0.0] * (40 - int(40 * p))
     est, lo, hi = cell_intervals(recs, "stopped")["c", "cup"]
-    assert (lo, hi) == (0.0, 1.0) and est == pytest.approx((4 + 36 + 38) / 120)
+    assert 0.0 <= lo <= est <= hi <= 1.0 and hi - lo > 0.5 and est == pytest.approx((4 + 36 + 38) / 120)

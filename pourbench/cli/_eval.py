@@ -23,7 +23,8 @@ def _cmd_run(args):
     cfg = build_config(methods=name_list(args.methods, "--methods"), sets=args.set, run_file=args.config,
                        splits=name_list(args.splits, "--splits"), folds=args.folds, seeds=args.seeds,
                        preset=args.preset, env=args.env, tune=False if args.no_tune else None,
-                       device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit)
+                       device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit,
+                       reference=False if args.no_reference else None)
     at_least(args.jobs, 1, "--jobs")
     out = str(writable_dir(args.out or DEFAULT_OUT.parent / args.name, "--out"))
     if args.figures:
@@ -210,6 +211,9 @@ def add_eval_commands(sub) -> None:
     r.add_argument("--no-tune", action="store_true",
                    help="fit every method with its default (or given) parameters, without the inner validation "
                         "on training elements that chooses them (see README, 'Tuning')")
+    r.add_argument("--no-reference", action="store_true",
+                   help="leave out the human reference (each test trial demonstrated again by the lab, the "
+                        "'demonstrated-again' row of every table; lab data only)")
     r.add_argument("--profile", action="store_true",
                    help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
                         "(OUT/profile.txt)")

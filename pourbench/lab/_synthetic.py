@@ -150,7 +150,6 @@ def hidden_conditions(meta: pd.DataFrame, seed) -> pd.DataFrame:
     factors once per trial.  Ranges and their sources: ``docs/design.md``.
     """
     rng = np.random.default_rng(seed)
-    n = len(meta)
     lip = {c.name: rng.uniform(0.85, 1.25) for c in CUPS}  # sharp glass rim .. rolled rim
     catch = {k.name: rng.uniform(0.75, 1.0) for k in CONTAINERS}  # flared .. inturned opening
     batch = {}
@@ -169,18 +168,30 @@ def hidden_conditions(meta: pd.DataFrame, seed) -> pd.DataFrame:
     out = pd.DataFrame({k: [row[k] for row in b] for k in ("rho_true", "repose_deg", "stability_deg",
                                                          "chunk_ml_min", "chunk_ml_max")})
     out["discharge_coeff"] = [row["cd"] * lip[c] for row, c in zip(b, meta["cup"])]
+    out["catch_radius_mm"] = [catch[k] * d / 2 for k, d in zip(meta["container"], meta["ctn_diameter_mm"])]
+    for name, values in trial_conditions(meta, rng).items():
+        out[name] = values
+    return out[list(HIDDEN_FIELDS)]
+
+
+#: the hidden conditions drawn afresh for every trial (the others belong to an element or a batch)
+TRIAL_CONDITIONS = ("wet_head_mm", "drop_mm", "aim_mm")
+
+
+def trial_conditions(meta: pd.DataFrame, rng) -> dict:
+    """The hidden conditions of :data:`TRIAL_CONDITIONS`: a dry or wetted lip, the height
+    the stream drops, where it is aimed."""
+    n = len(meta)
     liquid = (meta["material"] == "water").to_numpy()
     # a dry lip holds a meniscus up to about water's capillary length (2.7 mm)
     dry = liquid & (rng.random(n) < 0.6)
-    out["wet_head_mm"] = np.where(dry, rng.uniform(0.5, 2.5, n), 0.0)
-    out["catch_radius_mm"] = [catch[k] * d / 2 for k, d in zip(meta["container"], meta["ctn_diameter_mm"])]
-    out["drop_mm"] = rng.uniform(20.0, 80.0, n)
+    out = {"wet_head_mm": np.where(dry, rng.uniform(0.5, 2.5, n), 0.0), "drop_mm": rng.uniform(20.0, 80.0, n)}
     # the subject holds the lip back by the throw they expect (from the heads they are used
     # to), give or take a few millimetres
     expected_head = rng.uniform(2.0, 8.0, n)
-    throw = np.sqrt(2 * G_MM * expected_head) * np.sqrt(2 * out["drop_mm"].to_numpy() / G_MM)
+    throw = np.sqrt(2 * G_MM * expected_head) * np.sqrt(2 * out["drop_mm"] / G_MM)
     out["aim_mm"] = -throw * rng.uniform(0.8, 1.2, n) + rng.normal(0.0, 10.0, n)
-    return out[list(HIDDEN_FIELDS)]
+    return out
 
 
 def _lognormal(rng, n, sd=STYLE_SPREAD):
@@ -192,7 +203,9 @@ def _experience(meta: pd.DataFrame) -> np.ndarray:
     return meta.groupby(["subject", "cup", "material"]).cumcount().to_numpy()
 
 
-def _policies(meta: pd.DataFrame, seed) -> PolicyParams:
+def _policies(meta: pd.DataFrame, seed, experience: np.ndarray | None = None) -> PolicyParams:
+    """Each trial's style and plan; ``experience``: how many trials like it the subject had
+    done before (default: counted in ``meta``, rows in recording order)."""
     rng = np.random.default_rng(seed)
     n = len(meta)
     style = {s.name: s for s in SUBJECTS}
@@ -204,7 +217,7 @@ def _policies(meta: pd.DataFrame, seed) -> PolicyParams:
     onset = np.array([cup_table(r.r_bottom_mm, r.r_top_mm, r.height_mm).critical_angle(v * 1000.0)
                       for r, v in zip(meta.itertuples(), seen_fill)])
     onset = onset + np.array([m.stability_deg for m in nominal])
-    practice_sd = 3.0 + 6.0 / (1.0 + _experience(meta) / 3.0)
+    practice_sd = 3.0 + 6.0 / (1.0 + (_experience(meta) if experience is None else experience) / 3.0)
     onset = onset + rng.normal(0.0, 1.0, n) * practice_sd
     amount = meta["v_target_ml"].to_numpy()
     flow = (get("preferred_flow") * _lognormal(rng, n, FLOW_SPREAD)
@@ -287,9 +300,9 @@ def _raw_streams(meta, params, theta_1k, force_1k, n_steps, final_volume, seed) 
     return raws
 
 
-def _simulate(meta, seed):
+def _simulate(meta, seed, experience=None):
     params = PourParams.from_table(meta)
-    return simulate_demonstrations(params, _policies(meta, seed), max_seconds=MAX_SECONDS + 0.05)
+    return simulate_demonstrations(params, _policies(meta, seed, experience), max_seconds=MAX_SECONDS + 0.05)
 
 
 def _widen(arr, width):

@@ -55,14 +55,22 @@ class ForceModel:
     def adopt(self, net: SeqNet, log, train, scaling: SequenceScaling) -> ForceModel:
         """Take ``net`` (trained on :meth:`task`) as the fitted network."""
         self.scaling_, self.net_, self.log_ = scaling, net, log
-        sc, L = scaling, train.lengths
-        force0 = train.padded("force", "zero")
-        x = torch.tensor(sc.force_inputs(train.padded("theta", "zero"), train.context), dtype=torch.float32)
-        valid = np.arange(train.t_max)[None, :] < L[:, None]
+        self.training_error_ = self.error(train)
+        return self
+
+    def error(self, data) -> float:
+        """Teacher-forced error on ``data`` (lbf^2): the force predicted from each trial's
+        recorded rotation against its recorded force, the mean over trials of each
+        trial's mean over its steps (the training loss's measure, on any trials)."""
+        if not hasattr(self, "net_"):
+            raise NotFittedError("ForceModel is not fitted yet; call fit(train) first")
+        sc, L = self.scaling_, data.lengths
+        force0 = data.padded("force", "zero")
+        x = torch.tensor(sc.force_inputs(data.padded("theta", "zero"), data.context), dtype=torch.float32)
+        valid = np.arange(data.t_max)[None, :] < L[:, None]
         with torch.no_grad():
             pf = self.net_(x)[..., 0].numpy() * sc.f_std + sc.f_mean
-        self.training_error_ = float((((pf - force0) ** 2 * valid).sum(1) / L).mean())
-        return self
+        return float((((pf - force0) ** 2 * valid).sum(1) / L).mean())
 
     def fit(self, train, seed: int = 0, scaling: SequenceScaling | None = None) -> ForceModel:
         """Train ``frc`` on ``train`` (a :class:`~pourbench.data.PourDataset`)."""

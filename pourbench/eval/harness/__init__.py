@@ -14,15 +14,15 @@ from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_job
 from ._robustness import run_robustness
 from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark
 from ._runfile import ENVS, RunConfig, UsageError, build_config, parse_value, read_run_file
-from ._tuning import (TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, inner_fold, inner_split,
-                      select_checkpoint, tune, validation_scores)
+from ._tuning import (HORIZON_S, TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, horizon_steps, inner_fold,
+                      inner_split, select_checkpoint, tune, validation_scores)
 
 __all__ = [
     "run_benchmark", "RunReport", "DEFAULT_OUT", "materialise_dataset", "plan_jobs", "job_params", "longest_first",
     "run_job", "runnable_folds", "spread_folds", "demo_dtw_matrix", "JobSpec", "tuned_params", "MIN_TEST_TRIALS",
     "RunConfig", "UsageError", "build_config", "parse_value", "read_run_file", "ENVS",
     "tune", "candidates", "choose", "inner_fold", "inner_split", "validation_scores", "select_checkpoint",
-    "TUNING_BUDGET", "TUNING_SEED", "Validation",
+    "TUNING_BUDGET", "TUNING_SEED", "Validation", "HORIZON_S", "horizon_steps",
     "JUDGE_SEED", "resolve_env", "force_model", "judge_environment",
     "run_robustness",
 ]

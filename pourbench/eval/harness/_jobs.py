@@ -26,12 +26,14 @@ from ..._cpu import cpu_paths
 from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ...data import PourDataset, load, split
 from ...methods import get_method, get_method_class, rollout
-from ..metrics import (bootstrap_w1_ratio, dtw_matrix, has_ground_truth, histogram, matrix_scores, not_available,
-                       outcome, out_of_range, rollout_ending, summarise, units)
+from ..metrics import (N_BOOT, dtw_matrix, h2_distances, h2_every_pair, has_ground_truth, histogram, matrix_scores,
+                       not_available, out_of_range, outcome, resample_counts, resample_key, rollout_ending, summarise,
+                       units, w1_ratio_replicates)
 from ..records import JobRecord, read_job, write_job
 from ._judge import cache_path, judge_environment, validation_for
 from ._plan import JobSpec
-from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, select_checkpoint, tune
+from ._reference import REFERENCE, reference_rollout
+from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, horizon_steps, select_checkpoint, tune
 
 N_EXAMPLES = 6
 PathLike = str | _OsPathLike
@@ -74,7 +76,7 @@ def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
     :data:`~pourbench.eval._tuning.TUNING_SEED` and shared by every seed (the seeds
     measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
     ident = {"config": spec.config, "tuning": candidates(spec.method, spec.params), "budget": TUNING_BUDGET,
-             "version": __version__}
+             "version": __version__, "horizon_s": spec.horizon_s}
     if spec.env != "physics":  # (the physics' key stays what it was)
         ident["env"], ident["frc_preset"] = spec.env, spec.preset
     ident = json.dumps(ident, sort_keys=True)
@@ -176,6 +178,11 @@ def run_job(spec: JobSpec, wait: bool = True) -> dict:
         lock.release()
 
 
+def _rounded(values, digits: int = 6) -> list:
+    """Replicates for the record: 6 significant digits (the intervals' third is what is shown), NaN as None."""
+    return [None if not np.isfinite(v) else float(f"{v:.{digits}g}") for v in np.asarray(values, float)]
+
+
 def _run_job(spec: JobSpec) -> dict:
     """The job's phases in order (tune, fit, roll out, score, outcome) and its record.
 
@@ -192,39 +199,52 @@ def _run_job(spec: JobSpec) -> dict:
         ground_truth = has_ground_truth(ds)
         train, test = split(ds, spec.split, spec.fold)
         D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
-        t0 = time.perf_counter()
-        params, tuning = dict(spec.params), None
-        checkpointed = spec.tune and get_method_class(spec.method).get_tag("checkpoint_selection")
-        if spec.tune and not checkpointed:
-            # chosen on the training trials only; the lab's ground truth serves the validation
-            # rollouts (as a robot would), never the fit
-            params, tuning = tuned_params(spec, train)
-        tune_s = time.perf_counter() - t0
-        method = get_method(spec.method, **params)
-        t0 = time.perf_counter()
-        if checkpointed:
-            # early stopping: trained on the inner fold's training trials, the checkpoint
-            # chosen closed loop on the held-out training elements
-            tuning = select_checkpoint(method, train, spec.split, spec.seed, validation_for(spec, ground_truth))
+        horizon = horizon_steps(spec.horizon_s, ds.dt)
+        if spec.method == REFERENCE:  # the lab pours the test trials again: nothing to tune or fit
+            params, tuning, method, checkpointed = {}, None, None, False
+            tune_s = fit_s = judge_s = 0.0
+            t0 = time.perf_counter()
+            r, judge = reference_rollout(spec, ds, test, horizon)
+            rollout_s = time.perf_counter() - t0
         else:
-            # methods see what a real lab records, never the synthetic lab's ground truth
-            method.fit(train.recorded(), seed=spec.seed)
-        fit_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        env, judge = judge_environment(spec, train, test)
-        judge_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        r = rollout(method, env, test.context, test.theta[:, 0], t_max=ds.t_max)
-        rollout_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            params, tuning = dict(spec.params), None
+            checkpointed = spec.tune and get_method_class(spec.method).get_tag("checkpoint_selection")
+            if spec.tune and not checkpointed:
+                # chosen on the training trials only; the lab's ground truth serves the validation
+                # rollouts (as a robot would), never the fit
+                params, tuning = tuned_params(spec, train)
+            tune_s = time.perf_counter() - t0
+            method = get_method(spec.method, **params)
+            t0 = time.perf_counter()
+            if checkpointed:
+                # early stopping: trained on the inner fold's training trials, the checkpoint
+                # chosen closed loop on the held-out training elements
+                tuning = select_checkpoint(method, train, spec.split, spec.seed, validation_for(spec, ground_truth))
+            else:
+                # methods see what a real lab records, never the synthetic lab's ground truth
+                method.fit(train.recorded(), seed=spec.seed)
+            fit_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            env, judge = judge_environment(spec, train, test)
+            judge_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            r = rollout(method, env, test.context, test.theta[:, 0], t_max=horizon)
+            rollout_s = time.perf_counter() - t0
         if not np.isfinite(r.theta).all():
             raise FloatingPointError("generated trajectories contain NaN or inf")
         gen = r.theta_list()
         t0 = time.perf_counter()
         D2 = dtw_matrix(gen, test.theta_list(), n_jobs=spec.threads)
         scores, h1, edges = matrix_scores(D_test, D2)
-        w1_interval = bootstrap_w1_ratio(D_test, D2, seed=spec.seed)
         paired = np.diag(D2)
         scoring_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        # the same trial resamples for every job of the (split, fold): the report resamples
+        # seeds and trials together from these (pourbench.eval.metrics._intervals)
+        counts = resample_counts(len(test), N_BOOT, resample_key(spec.split, spec.fold))
+        w1_boot = w1_ratio_replicates(D_test, D2, counts)
+        bootstrap_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         train_max = float(max(t.max() for t in train.theta_list()))
         if ground_truth:  # the generated rotations replayed in the ground-truth physics
@@ -240,9 +260,12 @@ def _run_job(spec: JobSpec) -> dict:
         ex = np.arange(min(N_EXAMPLES, len(test)))
         record.metrics = metrics
         record.n_train, record.n_test = len(train), len(test)
+        h2, h2_paper = h2_distances(D2), h2_every_pair(D2)
+        # h2: the scored one (pairs of distinct trials); h2_every_pair: the paper's (its figures)
         record.histogram = {"edges": edges.tolist(), "h1": histogram(h1, edges).tolist(),
-                            "h2": histogram(D2.ravel(), edges).tolist(),
-                            "h2_overflow": float(np.mean(D2.ravel() > edges[-1]))}
+                            "h2": histogram(h2, edges).tolist(), "h2_overflow": float(np.mean(h2 > edges[-1])),
+                            "h2_every_pair": histogram(h2_paper, edges).tolist(),
+                            "h2_every_pair_overflow": float(np.mean(h2_paper > edges[-1]))}
         record.per_trial = {"trial_id": test.trial_ids, "paired_dtw": np.round(paired, 5).tolist(),
                             **{k: np.round(np.asarray(v, float), 4).tolist() for k, v in out.items()},
                             "length": r.lengths.tolist()}
@@ -250,13 +273,16 @@ def _run_job(spec: JobSpec) -> dict:
                            "generated": [np.round(gen[i], 2).tolist() for i in ex],
                            "demo": [np.round(test.theta[i, : test.lengths[i]], 2).tolist() for i in ex]}
         record.extra = {"training_errors": getattr(method, "training_errors_", None), "fitted_params": params,
+                        "horizon_steps": horizon,
                         "tuning": tuning, "device": params.get("device", "cpu"),
-                        "intervals": {"w1_ratio": list(w1_interval)}, "judge": judge,
+                        "bootstrap": {"w1_ratio": {"replicates": _rounded(w1_boot)}},
+                        "judge": judge,
                         "not_available": not_available(metrics),
                         "n_fit": int(tuning["n_inner_train"]) if checkpointed else len(train),
                         # the kernels this worker ran (compare: the exact promise assumes the AVX2 ones)
                         "cpu": {k: v for k, v in cpu_paths().items() if k != "env"}}
         record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
+                         "bootstrap_s": bootstrap_s,
                          "outcome_s": outcome_s}
         if spec.env != "physics":
             record.timing["judge_s"] = judge_s

@@ -79,8 +79,11 @@ def judge_environment(spec, train: PourDataset, test: PourDataset):
         return PhysicsEnv(test, noise=True, seed=spec.seed), {"env": "physics", "noise_seed": spec.seed}
     if spec.env == "frc":
         frc = force_model(spec.out_dir, train, spec.split, spec.fold, spec.preset, spec.dataset_hash)
+        # checked where it judges: its teacher-forced error on the held-out element's
+        # demonstrations (as recorded), beside the error on the trials it was trained on
         info = {"env": "frc", "frc_seed": JUDGE_SEED, "frc_preset": spec.preset, "frc_trained_on": len(train),
-                "frc_training_mse_lbf2": float(frc.training_error_)}
+                "frc_training_mse_lbf2": float(frc.training_error_),
+                "frc_test_mse_lbf2": frc.error(test.recorded()), "frc_tested_on": len(test)}
         return frc.force_env(test.context), info
     raise ValueError(f"unknown environment {spec.env!r}")
 
@@ -89,10 +92,10 @@ def validation_for(spec, ground_truth: bool) -> Validation:
     """The inner validation of ``spec``'s job: in the physics, or in an ``frc`` trained on
     the inner training trials only (cached per outer and inner fold)."""
     if spec.env == "physics":
-        return Validation("physics", ground_truth)
+        return Validation("physics", ground_truth, horizon_s=spec.horizon_s)
 
     def inner_force_model(inner_train: PourDataset, inner_fold: Sequence[str]):
         return force_model(spec.out_dir, inner_train, spec.split, tuple(spec.fold) + ("inner",) + tuple(inner_fold),
                            spec.preset, spec.dataset_hash, role="inner")
 
-    return Validation("frc", ground_truth, inner_force_model)
+    return Validation("frc", ground_truth, inner_force_model, horizon_s=spec.horizon_s)

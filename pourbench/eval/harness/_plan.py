@@ -21,7 +21,8 @@ from ... import __version__
 from ...data import PourDataError, PourDataset, default_fold, folds, split
 from ...methods import get_method, get_method_class
 from ._judge import JUDGE_SEED
-from ._tuning import TUNING_BUDGET, candidates
+from ._reference import REFERENCE, DemonstratedAgain, can_demonstrate_again, method_class
+from ._tuning import HORIZON_S, TUNING_BUDGET, candidates
 
 MIN_TEST_TRIALS = 3  # a fold with fewer test trials is skipped (with a note)
 
@@ -46,6 +47,7 @@ class JobSpec:
     threads: int = 1
     tune: bool = False
     label: str = ""
+    horizon_s: float = HORIZON_S  # how long a rollout may run (the protocol's constant)
 
     @property
     def name(self) -> str:
@@ -56,11 +58,11 @@ class JobSpec:
         config less its result-neutral parameters, the split, fold and seed, the
         environment (with the frc's preset where the frc judges), the dataset, the
         package version and, when tuned, the candidates searched."""
-        neutral = get_method_class(self.method).get_tag("result_neutral_params")
+        neutral = method_class(self.method).get_tag("result_neutral_params")
         config = {"method": self.config["method"],
                   "params": {k: v for k, v in self.config["params"].items() if k not in neutral}}
         ident = {"config": config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
-                 "env": self.env, "dataset": self.dataset_hash, "version": __version__}
+                 "env": self.env, "dataset": self.dataset_hash, "version": __version__, "horizon_s": self.horizon_s}
         if self.env == "frc":  # the judge: its training preset and seed
             ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
         if self.tune:  # what is searched is part of what determines the result
@@ -145,7 +147,9 @@ def job_params(method: str, user_params: dict, run_options: dict) -> dict:
 def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: str, config,
               out_dir: str | PathLike, threads: int) -> list[JobSpec]:
     """One :class:`JobSpec` per (method, split, fold, seed) of ``config`` (a
-    :class:`~pourbench.eval.harness.RunConfig`), in that order.
+    :class:`~pourbench.eval.harness.RunConfig`), in that order; then, where the data is a
+    lab draw and ``config.reference``, the human reference's
+    (:mod:`~pourbench.eval.harness._reference`).
 
     Every method's parameters are validated here, before any job runs
     (:class:`~pourbench.methods.InvalidParameterError`).
@@ -165,7 +169,15 @@ def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: 
                 for seed in range(n_seeds):
                     specs.append(JobSpec(name, params, method_config, sp, tuple(fold), seed, config.env,
                                          config.preset, str(dataset_path), dataset_hash, str(out_dir), threads,
-                                         config.tune, label if label != name else ""))
+                                         config.tune, label if label != name else "", config.horizon_s))
+    if config.reference and can_demonstrate_again(dataset):
+        # the human reference: every test trial demonstrated again, one redo per seed
+        for sp in config.splits:
+            for fold in fold_lists[sp]:
+                for seed in range(config.seeds):
+                    specs.append(JobSpec(REFERENCE, {}, DemonstratedAgain.config(), sp, tuple(fold), seed, config.env,
+                                         config.preset, str(dataset_path), dataset_hash, str(out_dir), threads,
+                                         False, "", config.horizon_s))
     return specs
 
 
@@ -179,7 +191,7 @@ def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
         if (s.split, s.fold) not in sizes:
             train, test = split(ds, s.split, s.fold)
             sizes[s.split, s.fold] = (float(train.lengths.sum()), float(test.lengths.sum()) ** 2)
-    heavy = {s.method: get_method_class(s.method).get_tag("cost") == "heavy" for s in specs}
+    heavy = {s.method: method_class(s.method).get_tag("cost") == "heavy" for s in specs}
 
     def key(s):
         train_steps, test_cells = sizes[s.split, s.fold]

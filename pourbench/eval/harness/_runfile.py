@@ -17,6 +17,10 @@ Run file::
                                       # learned force environment), or auto: physics where it can
     tune = true                       # the inner validation of each job's parameters
     lab_seed = 0                      # the synthetic lab's draw (when no data file is given)
+    horizon_s = 12.0                  # how long a rollout may run, s (the protocol's constant;
+                                      # the lab's pours last 3-12 s)
+    reference = true                  # score the lab's own redo of every test trial beside
+                                      # the methods ("demonstrated-again"; lab data only)
 
     [data]                            # optional: a dataset file instead of the synthetic lab
     file = "recordings/"              # (relative to the run file); a run writes `hash` beside
@@ -48,11 +52,12 @@ from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ...methods import (BUILTINS, PRESETS, InvalidParameterError, available_methods, default_methods,
                         get_method_class)
+from ._tuning import HORIZON_S
 
 FOLD_MODES = ("default", "all")
 ENVS = ("auto", "physics", "frc")
-RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune", "device", "lab_seed", "data", "limits",
-            "verdict")
+RUN_KEYS = ("methods", "splits", "folds", "seeds", "preset", "env", "tune", "device", "lab_seed", "horizon_s",
+            "reference", "data", "limits", "verdict")
 DATA_KEYS = ("file", "hash", "lab")
 DEVICES = ("cpu", "cuda")
 
@@ -81,6 +86,8 @@ class RunConfig:
     tune: bool = True
     device: str = "cpu"
     lab_seed: int = 0
+    horizon_s: float = HORIZON_S  # how long a rollout may run, s (jobs and their tuning alike)
+    reference: bool = True  # the lab demonstrates every test trial again (lab data only)
     data: str | None = None  # a dataset path; None: the synthetic lab's draw ``lab_seed``
     data_hash: str | None = None  # the content hash a run file recorded for ``data`` (checked, warned)
     limits: dict = field(default_factory=dict)  # DataLimits fields widened by the user
@@ -120,10 +127,16 @@ class RunConfig:
             raise UsageError(f"seeds must be a whole number >= 1, got {self.seeds!r}")
         if not isinstance(self.tune, bool):
             raise UsageError(f"tune must be true or false, got {self.tune!r}")
+        if not isinstance(self.reference, bool):
+            raise UsageError(f"reference must be true or false, got {self.reference!r}")
         _check_choice("preset", self.preset, sorted(PRESETS))
         _check_choice("device", self.device, DEVICES)
         if not isinstance(self.lab_seed, int) or isinstance(self.lab_seed, bool) or self.lab_seed < 0:
             raise UsageError(f"lab seed must be a whole number >= 0, got {self.lab_seed!r}")
+        if isinstance(self.horizon_s, bool) or not isinstance(self.horizon_s, (int, float)) or not (
+                0 < self.horizon_s <= 600):
+            raise UsageError(f"horizon_s must be a number of seconds in (0, 600], got {self.horizon_s!r}")
+        self.horizon_s = float(self.horizon_s)
         self.data_limits()
         if self.verdict:
             from ..report import check_verdict_rule
@@ -161,7 +174,7 @@ class RunConfig:
     def to_toml(self, dataset=None) -> str:
         """The run file of this run; ``dataset``: the data it ran on, recorded in ``[data]``."""
         lines = ["# the run that produced this results directory (pourbench run --config run.toml)"]
-        for key in ("splits", "folds", "seeds", "preset", "env", "tune", "device"):
+        for key in ("splits", "folds", "seeds", "preset", "env", "tune", "device", "horizon_s", "reference"):
             lines.append(f"{key} = {_toml_value(getattr(self, key))}")
         if self.data is None:
             lines.append(f"lab_seed = {self.lab_seed}")
@@ -288,7 +301,7 @@ def _check_choice(what, value, accepted):
 
 
 def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, seeds=None, preset=None,
-                 env=None, tune=None, device=None, lab_seed=None, data=None, limits=()) -> RunConfig:
+                 env=None, tune=None, device=None, lab_seed=None, data=None, limits=(), reference=None) -> RunConfig:
     """Combine a run file and command-line values (the latter win) and check everything.
 
     ``methods``: labels (a label is a method's name or a variant defined in the run file);
@@ -337,7 +350,7 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
     cfg = RunConfig(methods=labels, variants={k: v for k, v in variants.items() if k in labels},
                     params={k: v for k, v in params.items() if k in labels and v})
     given = {"splits": splits, "folds": folds, "seeds": seeds, "preset": preset, "env": env, "tune": tune,
-             "device": device, "lab_seed": lab_seed}
+             "device": device, "lab_seed": lab_seed, "horizon_s": None, "reference": reference}
     for key, value in given.items():
         value = value if value is not None else run_data.get(key)
         if key == "lab_seed" and data_file is not None:

@@ -57,6 +57,15 @@ TUNING_BUDGET = 4
 TUNING_SEED = 0  # the tuning's fits and noise; its choice is shared by every seed of a job
 MIN_INNER_TEST = 6
 MAX_INNER_TEST = 60
+#: how long a rollout may run, s: the lab protocol's longest pour (its trials last 3-12 s).  A
+#: constant of the protocol (``horizon_s`` in run.toml), the same for the jobs and their
+#: tuning, never a test set's longest demonstration
+HORIZON_S = 12.0
+
+
+def horizon_steps(horizon_s: float, dt: float) -> int:
+    """The samples of a rollout of ``horizon_s`` seconds at step ``dt`` (both ends included)."""
+    return int(round(horizon_s / dt)) + 1
 
 
 def candidates(method: str, fixed: dict, budget: int = TUNING_BUDGET) -> list[dict]:
@@ -112,11 +121,14 @@ class Validation:
         pour error, else W1-ratio and ``stopped``.
     force_model : callable, optional
         ``(inner_train, inner_fold) -> ForceModel`` (env ``frc``); the harness caches it.
+    horizon_s : float
+        How long a validation rollout may run (the run's :data:`HORIZON_S`).
     """
 
     env: str = "physics"
     ground_truth: bool = True
     force_model: Callable | None = None
+    horizon_s: float = HORIZON_S
 
     @property
     def objective(self) -> tuple[str, str]:
@@ -138,18 +150,21 @@ PHYSICS_VALIDATION = Validation()
 
 
 def validation_scores(method, inner_train: PourDataset | None, inner_test: PourDataset, seed: int,
-                      D_test: np.ndarray | None = None, env=None, ground_truth: bool = True) -> dict:
+                      D_test: np.ndarray | None = None, env=None, ground_truth: bool = True,
+                      horizon_s: float = HORIZON_S) -> dict:
     """Fit ``method`` on ``inner_train`` (recorded view) and score it closed loop on ``inner_test``.
 
     ``inner_train=None``: score ``method`` as it is (already fitted).  ``D_test``: the DTW
     matrix of ``inner_test``'s demonstrations, when the caller has it (it is the same for
     every candidate).  ``env``: the environment to roll out in (default: the physics of
-    ``inner_test``).  Returns ``w1_ratio``, ``stopped`` and, with ``ground_truth``,
+    ``inner_test``); ``horizon_s``: how long a rollout may run.  Returns ``w1_ratio``,
+    ``stopped`` and, with ``ground_truth``,
     ``pour_error_pct``."""
     if inner_train is not None:
         method.fit(inner_train.recorded(), seed=seed)
     env = env if env is not None else PhysicsEnv(inner_test, noise=True, seed=seed)
-    r = rollout(method, env, inner_test.context, inner_test.theta[:, 0], t_max=inner_test.t_max)
+    horizon = horizon_steps(horizon_s, inner_test.dt)
+    r = rollout(method, env, inner_test.context, inner_test.theta[:, 0], t_max=horizon)
     demos = inner_test.theta_list()
     if D_test is None:
         D_test = dtw_matrix(demos, n_jobs=1)
@@ -199,7 +214,7 @@ def select_checkpoint(method, train: PourDataset, split_name: str, seed: int,
     for i, ck in enumerate(method.checkpoints_):
         method.use_checkpoint(i)
         table.append({"checkpoint": ck, **validation_scores(method, None, inner_test, seed, D_test, env,
-                                                            validation.ground_truth)})
+                                                            validation.ground_truth, validation.horizon_s)})
     best = choose(table, validation.objective)
     method.use_checkpoint(best)
     return {"searched": True, "kind": "checkpoint", "inner_fold": list(fold), "n_inner_train": len(inner_train),
@@ -260,10 +275,12 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
         try:
             if fit_key in fitted:
                 model = copy.deepcopy(fitted[fit_key]).set_params(**params)
-                scores = validation_scores(model, None, inner_test, seed, D_test, env, validation.ground_truth)
+                scores = validation_scores(model, None, inner_test, seed, D_test, env, validation.ground_truth,
+                                           validation.horizon_s)
             else:
                 model = get_method(method, **params)
-                scores = validation_scores(model, inner_train, inner_test, seed, D_test, env, validation.ground_truth)
+                scores = validation_scores(model, inner_train, inner_test, seed, D_test, env, validation.ground_truth,
+                                           validation.horizon_s)
                 if generation_only:
                     fitted[fit_key] = model
             row.update(scores)

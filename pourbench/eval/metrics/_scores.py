@@ -1,4 +1,4 @@
-"""Histogram scores between the DTW distances of h1 (demo vs demo) and h2 (generated vs demo)."""
+"""Histogram scores between the DTW distances of h1 (demo vs demo) and h2 (generated vs other demos)."""
 
 from __future__ import annotations
 
@@ -52,13 +52,29 @@ def histogram_scores(h1: np.ndarray, h2: np.ndarray, edges: np.ndarray | None = 
     }
 
 
+def h2_distances(D_generated: np.ndarray) -> np.ndarray:
+    """The score's h2: each generated trajectory against every *other* trial's
+    demonstration (pairs i != j, row-major).  Like h1, it has no pair of a trial with
+    itself, so a generator that returns the test demonstrations exactly has h2 = h1 (each
+    pair twice) and scores 0; the self-pairs are the paired DTW metric."""
+    D_generated = np.asarray(D_generated)
+    return D_generated[~np.eye(D_generated.shape[0], dtype=bool)]
+
+
+def h2_every_pair(D_generated: np.ndarray) -> np.ndarray:
+    """The paper's h2: every (generated, demonstration) pair, the self-pairs included
+    (the paper-layout figures draw it; no score is computed from it)."""
+    return np.asarray(D_generated).ravel()
+
+
 def matrix_scores(D_test: np.ndarray, D_generated: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray]:
     """The histogram scores of one closed-loop evaluation, from its two DTW matrices.
 
     D_test : (n, n) DTW between the test demonstrations; D_generated : (n, n) DTW of each
-    generated trajectory (row) against each demonstration (column).
+    generated trajectory (row) against each demonstration (column).  h1: the pairs of
+    distinct test trials; h2: :func:`h2_distances` (pairs of distinct trials too).
     Returns the scores, ``h1`` and the common bin edges.
     """
     h1 = h1_distances(D_test)
     edges = common_edges(h1)
-    return histogram_scores(h1, np.asarray(D_generated).ravel(), edges), h1, edges
+    return histogram_scores(h1, h2_distances(D_generated), edges), h1, edges

@@ -160,6 +160,21 @@ def load_records(paths: Iterable[str | PathLike], corrupt: list | None = None
     return ok, failed
 
 
+#: the rows of the human reference (each test trial demonstrated again by the lab): reported in
+#: every table, never ranked, tested or ordered among the methods
+REFERENCE = "demonstrated-again"
+
+
+def is_reference(record: JobRecord) -> bool:
+    """Whether ``record`` is the human reference's (not a method's)."""
+    return record.method == REFERENCE
+
+
+def contenders(records: Iterable[JobRecord]) -> list[JobRecord]:
+    """The methods' records: all but the human reference's."""
+    return [r for r in records if not is_reference(r)]
+
+
 def with_metric(records: Iterable[JobRecord], metric: str) -> list[JobRecord]:
     """The records less those that mark ``metric`` not available (``None``: the outcome
     metrics of a job on data without the lab's ground truth)."""

@@ -23,7 +23,7 @@ import numpy as np
 from scipy import stats
 
 from ...data import SPLITS
-from ..records import JobRecord, with_metric
+from ..records import JobRecord, contenders, with_metric
 from ..metrics import METRICS
 from ._stats import resolved_pairs, w1_intervals
 
@@ -31,7 +31,7 @@ from ._stats import resolved_pairs, w1_intervals
 def cell_means(records: list[JobRecord], metric: str) -> dict:
     """``(method, split) -> mean of metric`` over seeds and folds."""
     acc = defaultdict(list)
-    for r in with_metric(records, metric):
+    for r in with_metric(contenders(records), metric):
         acc[r.method, r.split].append(r.metrics[metric])
     return {k: float(np.mean(v)) for k, v in acc.items()}
 

@@ -13,7 +13,7 @@ from ..._plotting import subplots
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
-from ..records import JobRecord, label_by_config
+from ..records import REFERENCE, JobRecord, label_by_config
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
@@ -43,18 +43,24 @@ def _save(fig, path):
     save_png(fig, path, dpi=150, bbox_inches="tight")
 
 
-def _hist_axes(ax, rec, color):
+def _hist_axes(ax, rec, color, every_pair: bool = False):
+    """h1 and h2 of one job: the scored h2 (pairs of distinct trials), or with
+    ``every_pair`` the paper's (every generated-demonstration pair, self-pairs included;
+    a record written before 0.6.0 has only the latter, as ``h2``)."""
     h = rec.histogram
     edges = np.asarray(h["edges"])
     centers = (edges[:-1] + edges[1:]) / 2
     width = edges[1] - edges[0]
+    key = "h2_every_pair" if every_pair and "h2_every_pair" in h else "h2"
+    label = "h2: generated vs demo, every pair" if every_pair else "h2: generated vs other demos"
     ax.bar(centers, h["h1"], width=width, color="0.6", alpha=0.7, label="h1: demo vs demo")
-    ax.step(edges, np.r_[h["h2"], h["h2"][-1]], where="post", color=color, lw=1.6, label="h2: generated vs demo")
+    ax.step(edges, np.r_[h[key], h[key][-1]], where="post", color=color, lw=1.6, label=label)
     m = rec.metrics
     ax.text(0.98, 0.95, f"W1/med {m['w1_ratio']:.2f}\nJSD {m['jsd']:.2f}  KS {m['ks']:.2f}",
             transform=ax.transAxes, ha="right", va="top", fontsize=7)
-    if h.get("h2_overflow", 0) > 0:
-        ax.text(0.98, 0.55, f"{100 * h['h2_overflow']:.0f}% of h2\nbeyond axis (last bin)",
+    overflow = h.get(f"{key}_overflow", 0)
+    if overflow > 0:
+        ax.text(0.98, 0.55, f"{100 * overflow:.0f}% of h2\nbeyond axis (last bin)",
                 transform=ax.transAxes, ha="right", va="top", fontsize=6, color=color)
     ax.set_xlabel("DTW distance (deg)")
     ax.set_ylabel("normalised count")
@@ -128,7 +134,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
             _save(fig, p)
             written.append(p)
         axes.ravel()[0].legend(fontsize=6)
-        fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated)")
+        fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated vs other demos)")
         fig_grid.tight_layout()
         p = out_dir / f"grid__{m}.png"
         _save(fig_grid, p)
@@ -271,6 +277,9 @@ def paper_figures(records: list[JobRecord], out_dir: str | PathLike, method: str
     h1 and h2 of ``method`` (the paper's) in the first panel, each other method of the
     records in a panel of its own, all drawn from seed 0 of the default fold (the
     histograms the paper shows are one system's; the report's intervals carry the seeds).
+    h2 is the paper's (every generated-demonstration pair, each generation's own
+    demonstration included), as each figure's legend says; the scores printed in the
+    panels are the report's (h2 without self-pairs).
     """
     _seaborn()
     records = label_by_config(records)
@@ -285,13 +294,15 @@ def paper_figures(records: list[JobRecord], out_dir: str | PathLike, method: str
             continue
         fig, axes = subplots(1, len(panels), figsize=(3.0 * len(panels), 2.5), squeeze=False, sharey=True)
         for ax, m in zip(axes[0], panels):
-            _hist_axes(ax, chosen[m, sp], colors[m])
-            ax.set_title(f"{m} (the paper's)" if m == method else f"{m} (baseline)", fontsize=8,
+            _hist_axes(ax, chosen[m, sp], colors[m], every_pair=True)
+            ax.set_title(f"{m} (the paper's)" if m == method else f"{m} (reference)" if m == REFERENCE
+                         else f"{m} (baseline)", fontsize=8,
                          fontweight="bold" if m == method else "normal")
             if ax is not axes[0, 0]:
                 ax.set_ylabel("")
         axes[0, 0].legend(fontsize=6, loc="center right")
-        fig.suptitle(f"Generalizing on an {SPLIT_TITLES[sp]}", fontsize=9)
+        fig.suptitle(f"Generalizing on an {SPLIT_TITLES[sp]} (h2 as in the paper: every pair; scores: h2 "
+                     "without self-pairs)", fontsize=9)
         fig.tight_layout()
         p = out_dir / f"paper__{sp.replace('+', '_')}.png"
         _save(fig, p)

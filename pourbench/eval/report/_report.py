@@ -13,7 +13,7 @@ from scipy import stats
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ..metrics import METRICS, report_metrics
-from ..records import JobRecord, config_id, load_records
+from ..records import REFERENCE, JobRecord, config_id, load_records
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
 from ._verdict import verdict_markdown
@@ -117,6 +117,17 @@ def judge_lines(records: list[JobRecord]) -> list[str]:
                   + (f"; their training error {min(mse):.3g}-{max(mse):.3g} lbf^2" if mse else "")
                   + ".  Its force is a model's, not a measurement: a method is judged by how its rotations "
                     "look beside the demonstrations in that simulator."]
+        held_out = {k: j for k, j in judges.items() if "frc_test_mse_lbf2" in j}
+        if held_out:
+            lines += ["", "The judge where it judges (teacher-forced error, lbf^2: the force it predicts from the "
+                      "recorded rotation against the recorded force):", "",
+                      "| split | fold | training trials | training error | held-out trials | held-out error | ratio |",
+                      "|---|---|---|---|---|---|---|"]
+            for (sp, fold), j in sorted(held_out.items(), key=lambda kv: (SPLITS.index(kv[0][0])
+                                                                          if kv[0][0] in SPLITS else 99, kv[0][1])):
+                lines.append(f"| {sp} | {fold} | {j['frc_trained_on']} | {j['frc_training_mse_lbf2']:.3g} | "
+                             f"{j['frc_tested_on']} | {j['frc_test_mse_lbf2']:.3g} | "
+                             f"{j['frc_test_mse_lbf2'] / j['frc_training_mse_lbf2']:.1f}x |")
     missing = sorted({m for r in records for m, v in (r.metrics or {}).items() if v is None},
                      key=list(METRICS).index)
     if missing:
@@ -137,14 +148,16 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         lines += judge_lines(records or [])
         # no wall time here: a resumed run would overwrite it with its own, and the
         # report must depend on the results alone (the command prints the time)
-        lines += ["", "Cells: one value per job; `mean ± 95% CI` (t) over folds and seeds where there are several; "
-                  "for the per-trial metrics (pour_error_pct, paired_dtw) `value [low, high]`, a 95% bootstrap "
-                  "interval over the test trials (same trials for every seed, the statistic averaged over seeds; "
-                  "also for spill_ml, success and the rollout endings, means over the trials); "
-                  "w1_ratio `value [low, high]` where the jobs recorded their bootstrap (pairs resampled "
-                  "consistently; bounds averaged over seeds).  Both are widened on each side by the half-width of "
-                  "the t-interval of the cell's job values (seeds x folds; 0 for one job), so a method whose seeds "
-                  "disagree has a wide interval.",
+        lines += ["", "Cells: `value [low, high]`: the mean over the cell's seeds (and folds) and a 95 % interval "
+                  "that resamples the seeds and the test trials together (2,000 resamples; the same trial draws "
+                  "for every seed, method and metric of a split), the shifted percentile interval (the "
+                  "percentile interval moved so that the resamples' median sits on the value; it holds its value "
+                  "by construction and is cut only at the metric's range, 0 or 1).  For the W1-ratio it targets "
+                  "the score expected on a test set of the split's size (benchmarks/bench_coverage.py: why, and "
+                  "how often it covers).  h2, the W1-ratio's, has no self-pairs: a generator that returns the "
+                  f"demonstrations scores 0.  `{REFERENCE}`: each test trial demonstrated again by the lab (the "
+                  "same subject, elements and amounts; fresh style and noise), scored as a method: the level no "
+                  "method can be asked to beat; a row of every table, never ranked or tested.",
                   _legend(), ""]
         # the intervals and paired tests every section below uses, computed once
         intervals, tests = {}, {}
@@ -154,7 +167,8 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
             lines += summary_markdown(records, tests)
             if verdict:
                 lines += verdict_markdown(records, verdict)
-        methods = list(dict.fromkeys(df.method))
+        # the human reference last: a row of every table, not a method
+        methods = [m for m in dict.fromkeys(df.method) if m != REFERENCE] + [REFERENCE] * (REFERENCE in set(df.method))
         splits = [s for s in SPLITS if s in set(df.split)]
         for metric in REPORT_METRICS:
             sub = df[df.metric == metric]

@@ -3,20 +3,21 @@
 Everything here is computed from the job records alone (the per-trial values every job
 stores), so it can be redrawn for any results directory without rerunning a job.
 
-* **Cell intervals** (:func:`cell_intervals`, :func:`w1_intervals`): what varies is the
-  test trials, and the jobs of a cell (its seeds and folds).  Trials: for the per-trial
-  metrics (median absolute pour error, median paired DTW), a bootstrap over the test
-  trials of the (split, fold): the same resampled trials for every seed (and every
-  method), the statistic averaged over seeds, 2,000 resamples, percentile 95 %
-  interval.  A trial drawn twice counts twice; these statistics have no pairs, so no
-  zero-distance pair can arise.  The set-level W1-ratio's bootstrap needs the DTW
-  matrices, so each job computes it (:func:`~pourbench.eval.metrics.bootstrap_w1_ratio`,
-  pairs resampled consistently) and records it in ``extra["intervals"]``; the bounds are
-  averaged over the cell's jobs.  Jobs: the trial interval is then widened on both sides
-  by the half-width of the t-interval of the mean of the jobs' values (``t_{n-1} s /
-  sqrt(n)`` over the n seeds x folds; 0 for a single job).  Adding the two linearly
-  rather than in quadrature is conservative, and with 3 seeds ``t_2 = 4.3``: a method
-  whose seeds disagree gets a wide interval, which is the point.
+* **Cell intervals** (:func:`cell_intervals`, :func:`w1_intervals`): a cell (method,
+  split) is k seeds crossed with n test trials, so a resample draws both: the seeds with
+  replacement and the trials with replacement, the same trial draws for every seed, every method and every metric of the
+  (split, fold) (:func:`~pourbench.eval.metrics.resample_counts`, 2,000 resamples); the
+  resample's value is the mean over the drawn seeds of each seed's statistic on the drawn
+  trials (:mod:`pourbench.eval.metrics._intervals`).  The per-trial metrics (median
+  absolute pour error, median paired DTW, the means of spill, success and the rollout
+  endings) are resampled here from the records' per-trial values and get Efron's BCa
+  interval (jackknife over the trials for the acceleration).  The W1-ratio needs the DTW
+  matrices, so each job computes its replicates on the shared trial draws and its
+  jackknife and records them (``extra["bootstrap"]``); here they are combined over seeds
+  and get the shifted percentile interval, which targets the score's expected value at the
+  split's n (``benchmarks/bench_coverage.py`` measures why).  Folds of a split are
+  averaged (their resamples are independent).  No interval is widened, and none is cut
+  except at the ends of its metric's range.
 * **Paired tests per split** (:func:`paired_tests`): for every pair of methods, the
   Wilcoxon signed-rank test on the per-trial values (each trial's mean over seeds),
   Holm's correction over the pairs of the split.
@@ -37,13 +38,13 @@ import numpy as np
 from scipy import stats
 
 from ...data import SPLITS
-from ..metrics import METRICS
-from ..records import JobRecord, with_metric
+from ..metrics import (METRICS, N_BOOT, combine_seeds, resample_counts, resample_key, seed_counts,
+                       shifted_percentile_interval, statistic_replicates)
+from ..records import REFERENCE, JobRecord, contenders, with_metric
 
 # the paired tests' metrics, and those whose cells get the test-trial bootstrap (the registry says)
 PER_TRIAL = tuple(m.name for m in METRICS.values() if m.paired_test)
 TRIAL_BOOTSTRAP = tuple(m.name for m in METRICS.values() if m.interval == "trial_bootstrap")
-N_BOOT = 2000
 ALPHA = 0.05
 # Studentised range / sqrt(2) at alpha 0.05 for k = 2..10 methods (Demšar 2006, table 5)
 NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.031, 9: 3.102, 10: 3.164,
@@ -66,63 +67,81 @@ def _grouped(records):
     return out
 
 
-def _jobs_half_width(values) -> float:
-    """Half-width of the 95 % t-interval of the mean of a cell's job values (seeds x
-    folds); 0 for one job, inf where a value is not finite."""
-    v = np.asarray(values, float)
-    if v.size < 2:
-        return 0.0
-    if not np.all(np.isfinite(v)):
-        return float("inf")
-    return float(stats.t.ppf(1 - ALPHA / 2, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size))
+def _pool_folds(parts: list[tuple[float, np.ndarray]]) -> tuple[float, np.ndarray]:
+    """A cell's (estimate, replicates) from its folds': the mean over folds (their trial
+    resamples are independent)."""
+    return float(np.mean([p[0] for p in parts])), np.mean([p[1] for p in parts], axis=0)
 
 
-def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT, seed: int = 0) -> dict:
+def _cell_replicates(values: np.ndarray, split_name: str, fold: tuple, statistic: str, n_boot: int):
+    """(estimate, replicates) of one (method, split, fold) from its per-trial values
+    ``(n_seeds, n_trials)``: seeds and trials resampled together."""
+    n = values.shape[1]
+    key = resample_key(split_name, fold)
+    counts = resample_counts(n, n_boot, key)
+    per_seed = np.array([statistic_replicates(v, counts, statistic) for v in values])
+    reps = combine_seeds(per_seed, seed_counts(values.shape[0], n_boot, key))
+    est = float(np.mean([np.mean(v) if statistic == "mean" else np.median(v) for v in values]))
+    return est, reps
+
+
+def cell_intervals(records: list[JobRecord], metric: str, n_boot: int = N_BOOT) -> dict:
     """``(method, split) -> (estimate, low, high)`` of a per-trial ``metric`` (one of
-    ``TRIAL_BOOTSTRAP``: the median absolute pour error, the median paired DTW, the mean
-    of spill, success and the rollout endings; see the module docstring): the test-trial
-    bootstrap of the seed mean (folds of a split pooled by averaging their bootstraps),
-    widened by the jobs' t half-width."""
+    ``TRIAL_BOOTSTRAP``): the estimate is the mean over the cell's seeds (and folds) of
+    the statistic; the interval the shifted percentile interval of seeds and trials
+    resampled together (see the module docstring), within the metric's range."""
     records = with_metric(records, metric)
-    groups = _grouped(records)
+    statistic = "mean" if METRICS[metric].mean_statistic else "median"
     by_cell = defaultdict(list)
-    job_values = defaultdict(list)
-    stat = _statistic(metric)
-    for (m, sp, fold), seeds in groups.items():
-        mats = np.array([_per_trial(r, metric) for _, r in sorted(seeds.items())])  # (n_seeds, n_trials)
-        rng = np.random.default_rng([seed, SPLITS.index(sp) if sp in SPLITS else 99, len(fold)])
-        n = mats.shape[1]
-        idx = rng.integers(0, n, size=(n_boot, n))
-        boot = stat(mats[:, idx], axis=2).mean(0)  # (n_boot,)
-        by_cell[m, sp].append((float(stat(mats, axis=1).mean()), boot))
-        job_values[m, sp] += list(stat(mats, axis=1))
+    for (m, sp, _), seeds in _grouped(records).items():
+        recs = [r for _, r in sorted(seeds.items())]
+        values = np.array([_per_trial(r, metric) for r in recs])
+        by_cell[m, sp].append(_cell_replicates(values, sp, tuple(recs[0].fold), statistic, n_boot))
+    top = 1.0 if METRICS[metric].fraction else np.inf
     out = {}
     for key, parts in by_cell.items():
-        est = float(np.mean([p[0] for p in parts]))
-        boot = np.mean([p[1] for p in parts], axis=0)
-        lo, hi = np.quantile(boot, [ALPHA / 2, 1 - ALPHA / 2])
-        h = _jobs_half_width(job_values[key])
-        top = 1.0 if METRICS[metric].fraction else np.inf
-        out[key] = (est, max(float(lo) - h, 0.0), min(float(hi) + h, top))
+        est, reps = _pool_folds(parts)
+        out[key] = (est, *shifted_percentile_interval(est, reps, ALPHA, bounds=(0.0, top)))
     return out
 
 
+def job_w1_bootstrap(record: JobRecord) -> np.ndarray | None:
+    """A job's recorded W1-ratio replicates (None where the record has none: written
+    before 0.6.0)."""
+    boot = ((record.extra or {}).get("bootstrap") or {}).get("w1_ratio")
+    if not boot:
+        return None
+    return np.array([np.nan if x is None else x for x in boot["replicates"]], float)
+
+
+def w1_interval(estimate: float, replicates) -> tuple[float, float]:
+    """The W1-ratio's interval from its replicates: the shifted percentile interval, cut at 0."""
+    return shifted_percentile_interval(estimate, replicates, ALPHA, bounds=(0.0, np.inf))
+
+
 def w1_intervals(records: list[JobRecord]) -> dict:
-    """``(method, split) -> (mean W1-ratio, low, high)``: the jobs' bootstrap bounds
-    averaged over the cell's seeds and folds, widened by the jobs' t half-width (see the
-    module docstring); cells with a record without a bootstrap are left out."""
-    acc = defaultdict(list)
+    """``(method, split) -> (W1-ratio, low, high)``: the mean over the cell's seeds (and
+    folds), and the interval of the jobs' recorded replicates combined over seeds (see
+    the module docstring); cells with a record without replicates are left out."""
+    by_fold = defaultdict(dict)
     for r in records:
-        iv = (r.extra or {}).get("intervals", {}).get("w1_ratio")
-        acc[r.method, r.split].append((r.metrics["w1_ratio"], *(iv if iv else (None, None))))
-    out = {}
-    for key, rows in acc.items():
-        if any(lo is None for _, lo, _ in rows):
+        by_fold[r.method, r.split, r.fold_name][r.seed] = r
+    by_cell = defaultdict(list)
+    incomplete = set()
+    for (m, sp, _), seeds in by_fold.items():
+        recs = [r for _, r in sorted(seeds.items())]
+        boots = [job_w1_bootstrap(r) for r in recs]
+        if any(b is None for b in boots):
+            incomplete.add((m, sp))
             continue
-        arr = np.array(rows, float)
-        est, lo, hi = (float(v) for v in arr.mean(0))
-        h = _jobs_half_width(arr[:, 0])
-        out[key] = (est, max(lo - h, 0.0), hi + h)
+        key = resample_key(sp, tuple(recs[0].fold))
+        reps = combine_seeds(np.array(boots), seed_counts(len(recs), boots[0].size, key))
+        by_cell[m, sp].append((float(np.mean([r.metrics["w1_ratio"] for r in recs])), reps))
+    out = {}
+    for key, parts in by_cell.items():
+        if key not in incomplete:
+            est, reps = _pool_folds(parts)
+            out[key] = (est, *w1_interval(est, reps))
     return out
 
 
@@ -150,8 +169,9 @@ def holm(p_values) -> np.ndarray:
 
 def paired_tests(records: list[JobRecord], metric: str) -> list[dict]:
     """Per split and pair of methods: Wilcoxon signed-rank on per-trial values, Holm-adjusted
-    within the split.  Rows: split, a, b, median difference (a - b), p, p_holm, significant."""
-    records = with_metric(records, metric)
+    within the split.  Rows: split, a, b, median difference (a - b), p, p_holm, significant.
+    The human reference takes no part (it is not a method)."""
+    records = with_metric(contenders(records), metric)
     groups = _grouped(records)
     per = defaultdict(dict)  # split -> method -> (trial ids, values)
     for (m, sp, fold), seeds in groups.items():
@@ -189,9 +209,9 @@ def rank_test(records: list[JobRecord], metric: str, lower_is_better: bool = Tru
 
     Only methods present in every block take part.  Returns ``methods``, ``avg_rank``
     (same order), ``n_blocks``, ``friedman_p``, ``cd`` and ``cliques`` (groups of methods
-    whose average ranks differ by less than ``cd``).
+    whose average ranks differ by less than ``cd``).  The human reference is not ranked.
     """
-    records = with_metric(records, metric)
+    records = with_metric(contenders(records), metric)
     vals = defaultdict(dict)
     for r in records:
         vals[r.split, r.fold_name].setdefault(r.method, []).append(r.metrics[metric])
@@ -281,8 +301,10 @@ def split_orderings(records: list[JobRecord], metric: str, cells: dict | None = 
     neighbours, whether the data resolve their order (:func:`resolved_pairs`).  Returns
     ``split -> [(method, value), ...], [resolved, ...]`` (one flag per neighbour pair);
     cells without an interval are left out of the W1 ordering."""
+    records = contenders(records)
     if cells is None:
         cells = metric_intervals(records, metric)
+    cells = {k: v for k, v in cells.items() if k[0] != REFERENCE}
     resolved = resolved_pairs(records, metric, cells, tests)
     out = {}
     for sp in SPLITS:

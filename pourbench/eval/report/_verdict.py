@@ -7,22 +7,29 @@ rule written in the protocol before the run turns the W1-ratio and its 95 % inte
 
 * ``success``: the whole interval lies below ``success_below``;
 * ``failure``: the whole interval lies above ``failure_above``;
-* ``acceptable``: anything else (the interval straddles a bound, or lies between them).
+* ``acceptable``: the whole interval lies within ``[success_below, failure_above]``;
+* ``inconclusive``: anything else (the interval straddles a bound): the data cannot tell,
+  and an inconclusive cell never counts as agreeing with the paper.
 
 The same rule is applied to every method of the run, so the baselines the paper did not
-evaluate get a verdict too.
+evaluate get a verdict too; each seed's verdict (on its job's own interval) stands beside
+the cell's.
 """
 
 from __future__ import annotations
 
 from ...data import SPLITS
 from ..records import JobRecord, label_by_config
-from ._stats import metric_intervals
+from ._stats import job_w1_bootstrap, metric_intervals, w1_interval
 
-__all__ = ["VERDICTS", "VERDICT_KEYS", "check_verdict_rule", "verdict_of", "verdict_markdown"]
+__all__ = ["VERDICTS", "RULE_VERDICTS", "VERDICT_KEYS", "check_verdict_rule", "verdict_of", "verdict_markdown"]
 
-VERDICTS = ("success", "acceptable", "failure")
-VERDICT_KEYS = ("method", "success_below", "failure_above", "paper")
+VERDICTS = ("success", "acceptable", "failure")  # what the paper said (and the rule can say)
+RULE_VERDICTS = VERDICTS + ("inconclusive",)
+VERDICT_KEYS = ("method", "success_below", "failure_above", "straddling", "paper")
+#: what an interval that straddles a bound is called: "inconclusive" (the rule since 0.6.0) or
+#: "acceptable" (the rule of 0.5.0, kept to redraw its table for comparison)
+STRADDLING = ("inconclusive", "acceptable")
 
 
 def check_verdict_rule(rule: dict) -> list[str]:
@@ -39,6 +46,8 @@ def check_verdict_rule(rule: dict) -> list[str]:
             bounds_ok = False
     if bounds_ok and rule["success_below"] > rule["failure_above"]:
         problems.append("success_below must not exceed failure_above")
+    if rule.get("straddling", "inconclusive") not in STRADDLING:
+        problems.append(f"straddling must be one of {', '.join(STRADDLING)}, got {rule.get('straddling')!r}")
     if not isinstance(rule.get("method"), str):
         problems.append(f"method must name the paper's method, got {rule.get('method')!r}")
     paper = rule.get("paper", {})
@@ -57,7 +66,9 @@ def verdict_of(low: float, high: float, rule: dict) -> str:
         return "success"
     if low > rule["failure_above"]:
         return "failure"
-    return "acceptable"
+    if rule["success_below"] <= low and high <= rule["failure_above"]:
+        return "acceptable"
+    return rule.get("straddling", "inconclusive")
 
 
 def verdict_markdown(records: list[JobRecord], rule: dict) -> list[str]:
@@ -67,17 +78,21 @@ def verdict_markdown(records: list[JobRecord], rule: dict) -> list[str]:
     main = rule["method"]
     others = sorted({m for m, _ in cells} - {main})
     splits = [s for s in SPLITS if any(sp == s for _, sp in cells)]
+    straddling = rule.get("straddling", "inconclusive")
     lines = ["## verdict (the paper's protocol)", "",
              f"Rule, written in the protocol before the run: success when the 95 % interval of the W1-ratio lies "
              f"below {rule['success_below']:g}, failure when it lies above {rule['failure_above']:g}, acceptable "
-             "otherwise.  The paper judged its normalised histograms by eye and evaluated only its LSTM; the "
-             "baselines' verdicts are this rule's alone.  The cell's interval carries the spread of its seeds "
-             "(see the tables below); the rule on each seed's own interval is listed beside it.", "",
+             f"when it lies within [{rule['success_below']:g}, {rule['failure_above']:g}], {straddling} when it "
+             "straddles a bound" + (" (an inconclusive cell never agrees with the paper)" if straddling ==
+                                    "inconclusive" else "") + ".  The paper judged its "
+             "normalised histograms by eye and evaluated only its LSTM; the baselines' verdicts are this rule's "
+             "alone.  The cell's interval resamples its seeds and test trials together; the rule on each seed's "
+             "own interval is listed beside it.", "",
              f"| split | paper's verdict ({main}) | {main} W1-ratio | {main} by the rule | agrees | "
              f"{main} per seed | " + " | ".join(others) + " |",
              "|---|---|---|---|---|---|" + "---|" * len(others)]
     paper = rule.get("paper", {})
-    n_agree = n_judged = 0
+    n_agree = n_judged = n_inconclusive = 0
     def cell(m, sp):
         if (m, sp) not in cells:
             return "—", None
@@ -88,18 +103,22 @@ def verdict_markdown(records: list[JobRecord], rule: dict) -> list[str]:
     def per_seed(sp):
         """The rule on each job's own W1 interval (a seed's), where the cell pools several."""
         jobs = sorted((r for r in records if r.method == main and r.split == sp), key=lambda r: (r.fold_name, r.seed))
-        ivs = [(r.extra or {}).get("intervals", {}).get("w1_ratio") for r in jobs]
-        return ", ".join(verdict_of(*iv, rule) for iv in ivs if iv) or "—"
+        boots = [(r, job_w1_bootstrap(r)) for r in jobs]
+        return ", ".join(verdict_of(*w1_interval(r.metrics["w1_ratio"], b), rule) for r, b in boots
+                         if b is not None) or "—"
 
     for sp in splits:
         main_text, main_v = cell(main, sp)
         said = paper.get(sp, "—")
-        agrees = "—" if main_v is None or said == "—" else ("yes" if said == main_v else "no")
+        agrees = "—" if main_v is None or said == "—" else ("yes" if said == main_v else
+                                                            "cannot tell" if main_v == "inconclusive" else "no")
         if agrees != "—":
             n_judged += 1
             n_agree += agrees == "yes"
+            n_inconclusive += agrees == "cannot tell"
         value = main_text.rsplit(" ", 1)[0] if main_v else main_text
         lines.append(f"| {sp} | {said} | {value} | {main_v or '—'} | {agrees} | {per_seed(sp)} | "
                      + " | ".join(cell(m, sp)[0] for m in others) + " |")
-    lines += ["", f"The rule agrees with the paper's verdict on {n_agree} of {n_judged} splits.", ""]
+    lines += ["", f"The rule agrees with the paper's verdict on {n_agree} of {n_judged} splits"
+              + (f" ({n_inconclusive} inconclusive)" if n_inconclusive else "") + ".", ""]
     return lines
