@@ -116,10 +116,11 @@ def test_outcome_of_replayed_demonstrations_is_their_own(bench_data):
 
 
 def test_learned_force_environment_run(bench_data, tmp_path):
-    rep = _run(bench_data, tmp_path / "frc", splits=SPLITS3[:1], env="frc", preset="smoke")
+    # with the human reference beside the methods: its records (the lab's redo) are judged by no frc
+    rep = _run(bench_data, tmp_path / "frc", splits=SPLITS3[:1], env="frc", preset="smoke", seeds=1, reference=True)
     assert rep.ok, rep.failed
     df = pd.read_csv(tmp_path / "frc" / "summary.csv")
-    assert set(df.env) == {"frc"} and (df.metric == "pour_error_pct").sum() == 2
+    assert set(df.env) == {"frc"} and (df.metric == "pour_error_pct").sum() == 3
     # the frc network is trained once per (split, fold, seed) and shared by the methods
     assert len(list((tmp_path / "frc" / "cache").glob("frc-*.joblib"))) == 1
     # the judge is checked where it judges: its error on the held-out trials, recomputed here
@@ -136,6 +137,7 @@ def test_learned_force_environment_run(bench_data, tmp_path):
     assert judge["frc_test_mse_lbf2"] != judge["frc_training_mse_lbf2"]
     report = (tmp_path / "frc" / "report.md").read_text()
     assert "held-out error" in report and f"{judge['frc_test_mse_lbf2']:.3g}" in report
+    assert "trained with seed 7919001" in report
 
 
 def test_jobs_runlongest_first(bench_data):

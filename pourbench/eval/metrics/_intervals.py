@@ -23,9 +23,11 @@ sit above the estimate much as the estimate sits above what it estimates; BCa
 corrects that offset only within the replicates' range, so where they all lie above the
 estimate (a method near the demonstrations' own level) its interval lies above the
 estimate too and covers nothing: on the coverage study's near-copies it holds the
-large-sample value in 0 % of cells at n = 8-34.  The shifted interval targets the
-score's expected value at the split's size instead, holds its estimate by construction
-and covers 90-99 % of simulated cells without seed spread (the study's table).  Both are
+large-sample value in 0 % of cells at n = 8-34 and its own estimate in as few as 0 %.
+The shifted interval targets the score's expected value at the split's size instead,
+holds its estimate by construction and covers 90-100 % of simulated cells without seed
+spread at every n of the study; with three seeds whose spread dominates it covers 80-88 %
+at n = 34 and 163 (results/bench_coverage.md).  Both are
 written here because ``scipy.stats.bootstrap`` resamples one sample of observations: it
 cannot draw the trials of a pair-based statistic (h1 and h2 are pairs of trials) or two
 crossed factors (its BCa is the test's independent check of ours on one sample).

@@ -106,7 +106,8 @@ def _unavailable(records: list[JobRecord], metric: str) -> set:
 def judge_lines(records: list[JobRecord]) -> list[str]:
     """What judged the jobs' closed loops, and which metrics are not available and why."""
     lines = []
-    frc = [r for r in records if r.env == "frc"]
+    # the reference's records are the lab's redo, judged by no frc
+    frc = [r for r in records if r.env == "frc" and ((r.extra or {}).get("judge") or {}).get("env") == "frc"]
     if frc:
         judges = {(r.split, r.fold_name): (r.extra or {}).get("judge") or {} for r in frc}
         mse = [j["frc_training_mse_lbf2"] for j in judges.values() if "frc_training_mse_lbf2" in j]
