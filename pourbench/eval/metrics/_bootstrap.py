@@ -12,13 +12,15 @@ sorted *once*: the median is read off the cumulative counts, and W1 is
 scipy per resample because it is the same number (~1e-15 relative; the sum runs over
 distinct values instead of repeated ones: :func:`w1_ratio_replicates_reference` is the
 test's independent computation) at ``O(n^2)`` a resample instead of sorting ``1.5 n^2``
-values: 75x faster on the material split's 389 trials (``benchmarks/bench_hot_paths.py``).
+values; the merged order of h1 and h2 is the same for every resample, so it is sorted
+once and each resample is one branch-free pass (0.6 ms a resample on the material
+split's 389 trials, ``benchmarks/bench_hot_paths.py``).
 
 The trial draws are not the job's own: :func:`resample_counts` draws them from a stream
 fixed by the (split, fold) alone, so every seed of every method (and the report's
 per-trial metrics) sees the same resampled test sets, and the report can resample seeds
-and trials together from the replicates alone (:mod:`pourbench.eval.report._intervals`).
-A jackknife (each trial left out once) gives the BCa interval's acceleration.
+and trials together from the replicates alone (:mod:`pourbench.eval.metrics._intervals`).
+A jackknife (each trial left out once) gives BCa's acceleration (the coverage study's comparison).
 """
 
 from __future__ import annotations
