@@ -49,6 +49,17 @@ class RaisesInFit(_Fake):
         raise RuntimeError("plugin exploded inside fit")
 
 
+class ExitsInFit(_Fake):
+    """A plugin that ends the process from ``fit`` (``sys.exit(0)``)."""
+
+    name = "exitsinfit"
+
+    def fit(self, train, seed=0):
+        import sys
+
+        sys.exit(0)
+
+
 class Spy(_Fake):
     """Keeps what ``fit`` and ``reset`` were given, to check what a method can see."""
 
@@ -76,7 +87,7 @@ def register(monkeypatch, *names):
     from pourbench import methods
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
-    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, Spy)}
+    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, ExitsInFit, Spy)}
     for name in names:
         monkeypatch.setitem(methods.BUILTINS, name, f"tests.fakes:{classes[name]}")
 

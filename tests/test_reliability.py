@@ -21,16 +21,18 @@ def data(bench_dataset, tmp_path_factory):
 def fake_methods(monkeypatch):
     from tests.fakes import register
 
-    register(monkeypatch, "diverges", "neverstops", "raisesinfit")
+    register(monkeypatch, "diverges", "neverstops", "raisesinfit", "exitsinfit")
 
 
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
-    rep = run_config(methods=["diverges", "neverstops", "raisesinfit", "mean"], splits=SPLIT, data=data,
-                        out_dir=tmp_path, progress=False, tune=False)
+    rep = run_config(methods=["diverges", "neverstops", "raisesinfit", "exitsinfit", "mean"], splits=SPLIT,
+                     data=data, out_dir=tmp_path, progress=False, tune=False)
     failed = {read_job(f["path"]).method: f["error"] for f in rep.failed}
-    assert set(failed) == {"diverges", "raisesinfit"}
+    assert set(failed) == {"diverges", "raisesinfit", "exitsinfit"}
     assert "non-finite" in failed["diverges"]
     assert "plugin exploded inside fit" in failed["raisesinfit"]
+    # a method that calls sys.exit ends its job, not the run: a failed record that says so
+    assert "the method called sys.exit(0)" in failed["exitsinfit"] and not rep.ok
     df = pd.read_csv(tmp_path / "summary.csv")
     never = df[(df.method == "neverstops")].set_index("metric").value
     assert never["stopped"] == 0.0 and never["cut"] == 1.0  # cut at T_max and recorded as such

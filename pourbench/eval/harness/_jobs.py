@@ -286,9 +286,11 @@ def _run_job(spec: JobSpec) -> dict:
                          "outcome_s": outcome_s}
         if spec.env != "physics":
             record.timing["judge_s"] = judge_s
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # a method's sys.exit ends its job, never the run
         record.status, record.metrics = "failed", None
-        record.error, record.traceback = f"{type(exc).__name__}: {exc}", traceback.format_exc()
+        record.error = (f"SystemExit: the method called sys.exit({exc.code!r})" if isinstance(exc, SystemExit)
+                        else f"{type(exc).__name__}: {exc}")
+        record.traceback = traceback.format_exc()
     record.wall_s = time.perf_counter() - t_start
     write_job(record, spec.path)
     return {"path": str(spec.path), "status": record.status, "error": record.error}
