@@ -5,17 +5,18 @@ stores), so it can be redrawn for any results directory without rerunning a job.
 
 * **Cell intervals** (:func:`cell_intervals`, :func:`w1_intervals`): a cell (method,
   split) is k seeds crossed with n test trials, so a resample draws both: the seeds with
-  replacement and the trials with replacement, the same trial draws for every seed, every method and every metric of the
-  (split, fold) (:func:`~pourbench.eval.metrics.resample_counts`, 2,000 resamples); the
-  resample's value is the mean over the drawn seeds of each seed's statistic on the drawn
-  trials (:mod:`pourbench.eval.metrics._intervals`).  The per-trial metrics (median
-  absolute pour error, median paired DTW, the means of spill, success and the rollout
-  endings) are resampled here from the records' per-trial values and get Efron's BCa
-  interval (jackknife over the trials for the acceleration).  The W1-ratio needs the DTW
-  matrices, so each job computes its replicates on the shared trial draws and its
-  jackknife and records them (``extra["bootstrap"]``); here they are combined over seeds
-  and get the shifted percentile interval, which targets the score's expected value at the
-  split's n (``benchmarks/bench_coverage.py`` measures why).  Folds of a split are
+  replacement (deviations scaled by sqrt(k/(k-1))) and the trials with replacement, the
+  same trial draws for every seed, method and metric of the (split, fold)
+  (:func:`~pourbench.eval.metrics.resample_counts`, 2,000 resamples); the resample's
+  value is the mean over the drawn seeds of each seed's statistic on the drawn trials
+  (:mod:`pourbench.eval.metrics._intervals`).  The per-trial metrics (median absolute
+  pour error, median paired DTW, the means of spill, success and the rollout endings)
+  are resampled here from the records' per-trial values; the W1-ratio needs the DTW
+  matrices, so each job computes its replicates on the shared trial draws and records
+  them (``extra["bootstrap"]``), and here they are combined over seeds.  Every cell gets
+  the shifted percentile interval, which holds its estimate by construction (for the
+  W1-ratio it targets the score's expected value at the split's n;
+  ``benchmarks/bench_coverage.py`` measures why, against BCa).  Folds of a split are
   averaged (their resamples are independent).  No interval is widened, and none is cut
   except at the ends of its metric's range.
 * **Paired tests per split** (:func:`paired_tests`): for every pair of methods, the
@@ -53,10 +54,6 @@ NEMENYI_Q05 = {2: 1.960, 3: 2.343, 4: 2.569, 5: 2.728, 6: 2.850, 7: 2.949, 8: 3.
 
 def _per_trial(rec: JobRecord, metric: str) -> np.ndarray:
     return METRICS[metric].trial_values(rec.per_trial[metric])
-
-
-def _statistic(metric: str):
-    return np.mean if METRICS[metric].mean_statistic else np.median
 
 
 def _grouped(records):
