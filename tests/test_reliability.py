@@ -81,3 +81,47 @@ def test_physics_on_a_dataset_without_ground_truth_is_rejected_before_work(bench
         run_config(methods=["mean"], splits=SPLIT, data=tmp_path / "plain.npy", out_dir=tmp_path / "r",
                    progress=False, tune=False, env="physics")
     assert not (tmp_path / "r").exists()
+
+
+def _plugin_on_path(tmp_path, name, fit_body):
+    """A plugin package installed only by ``PYTHONPATH`` (a dist-info beside the module),
+    so that the run's worker processes find it through the entry point like any plugin."""
+    root = tmp_path / "site"
+    (root / f"{name}_plugin-0.0.1.dist-info").mkdir(parents=True)
+    (root / f"{name}_plugin-0.0.1.dist-info" / "METADATA").write_text(
+        f"Metadata-Version: 2.1\nName: {name}-plugin\nVersion: 0.0.1\n")
+    (root / f"{name}_plugin-0.0.1.dist-info" / "entry_points.txt").write_text(
+        f"[pourbench.methods]\n{name} = {name}_plugin:Plugin\n")
+    (root / f"{name}_plugin.py").write_text(
+        "import os\nimport sys\n\nimport numpy as np\n\nfrom pourbench.methods import TrajectoryGenerator\n\n\n"
+        f"class Plugin(TrajectoryGenerator):\n    name = {name!r}\n\n"
+        f"    def fit(self, train, seed=0):\n        {fit_body}\n        return self\n\n"
+        "    def reset(self, contexts):\n        self.n = contexts.n\n\n"
+        "    def step(self, theta, f):\n        return np.zeros(self.n), np.ones(self.n, bool)\n")
+    return root
+
+
+@pytest.mark.parametrize("name, fit_body, fragment", [
+    ("killer", "os._exit(3)", "the process running this job died (exit codes {EXIT(3)})"),
+    ("quitter", "sys.exit(0)", "the method called sys.exit(0)"),
+])
+def test_a_plugin_that_ends_its_worker_fails_alone_and_the_run_finishes(data, tmp_path, name, fit_body, fragment):
+    """With two workers: the culprit gets a failed record naming the cause, the jobs beside
+    it are recorded, the run exits 1 with its report, and a resume finishes the same way."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    site = _plugin_on_path(tmp_path, name, fit_body)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods",
+           f"mean,knn,{name}", "--splits", SPLIT[0], "--data", str(data), "--out", str(out), "--jobs", "2", "--quiet"]
+    for _ in range(2):  # the run, then a resume
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 1, proc.stderr[-2000:]
+        recs = {r["method"]: r for r in (json.loads(p.read_text()) for p in (out / "jobs").glob("*.json"))}
+        assert recs["mean"]["status"] == recs["knn"]["status"] == "ok"
+        assert recs[name]["status"] == "failed" and fragment in recs[name]["error"]
+        assert f"{name} / {SPLIT[0]}" in (out / "report.md").read_text()

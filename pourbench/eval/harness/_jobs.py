@@ -165,6 +165,7 @@ def run_job(spec: JobSpec, wait: bool = True) -> dict:
         lock.acquire()
     except Timeout:
         return {"path": str(spec.path), "status": "busy", "error": None}
+    marker = running_marker(spec)
     try:
         if spec.path.exists():
             try:
@@ -173,9 +174,35 @@ def run_job(spec: JobSpec, wait: bool = True) -> dict:
                 done = None
             if done is not None and done.ok:  # another run on this folder computed it meanwhile
                 return {"path": str(spec.path), "status": "taken", "error": None}
-        return _run_job(spec)
+        # left behind only if the process dies in the job: the run then knows which job it was
+        marker.write_text(str(os.getpid()))
+        result = _run_job(spec)
+        marker.unlink(missing_ok=True)
+        return result
     finally:
         lock.release()
+
+
+def running_marker(spec: JobSpec) -> Path:
+    """The file a job's process holds while it computes the job (``OUT/locks/<job>.running``)."""
+    return Path(spec.out_dir) / "locks" / (spec.path.stem + ".running")
+
+
+def record_death(spec: JobSpec, cause: str) -> dict:
+    """Write the failed record of a job whose process died while it ran (the worker's
+    exit, a signal, the OOM killer): the run goes on and the report lists it."""
+    record = _new_record(spec)
+    record.status, record.metrics = "failed", None
+    record.error = f"WorkerDied: the process running this job died ({cause})"
+    write_job(record, spec.path)
+    running_marker(spec).unlink(missing_ok=True)
+    return {"path": str(spec.path), "status": record.status, "error": record.error}
+
+
+def _new_record(spec: JobSpec) -> JobRecord:
+    return JobRecord(key=spec.key(), status="ok", method=spec.name, split=spec.split, fold=list(spec.fold),
+                     seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,
+                     dataset_hash=spec.dataset_hash, version=__version__, units=units())
 
 
 def _rounded(values, digits: int = 6) -> list:
@@ -190,9 +217,7 @@ def _run_job(spec: JobSpec) -> dict:
     every phase's failure must end in the same failed record rather than a traceback.
     """
     t_start = time.perf_counter()
-    record = JobRecord(key=spec.key(), status="ok", method=spec.name, split=spec.split, fold=list(spec.fold),
-                       seed=spec.seed, env=spec.env, preset=spec.preset, params=spec.params, config=spec.config,
-                       dataset_hash=spec.dataset_hash, version=__version__, units=units())
+    record = _new_record(spec)
     try:
         _configure_worker(spec.threads)
         ds = _dataset(spec.dataset_path)

@@ -16,7 +16,7 @@ from ...data import PourDataError, PourDataset, load, save
 from ...lab import lab_fingerprint, synthetic_dataset
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
-from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, register_dataset, run_job
+from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, record_death, register_dataset, run_job, running_marker
 from ._judge import resolve_env
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
 from ._runfile import RunConfig
@@ -245,10 +245,47 @@ def _execute(specs, jobs, backend, scheduler, wait=True):
         for s in specs:
             yield run_job(s, wait)
         return
-    from joblib import Parallel, delayed
+    yield from _execute_loky(specs, jobs, wait)
 
-    yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-        delayed(run_job)(s, wait) for s in specs)
+
+def _execute_loky(specs, jobs, wait=True):
+    """The jobs on ``jobs`` loky workers, surviving a worker that dies (a method that calls
+    ``os._exit``, a signal, the OOM killer): the jobs it was running are those whose
+    :func:`~pourbench.eval.harness._jobs.running_marker` is left; each is run again alone,
+    and one that kills its worker alone too gets a failed record naming the death; then
+    the pool goes on with the rest.  Nothing is rerun that finished."""
+    from joblib import Parallel, delayed
+    from joblib.externals.loky import get_reusable_executor
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    pending = list(specs)
+    while pending:
+        seen = set()
+        try:
+            for res in Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
+                    delayed(run_job)(s, wait) for s in pending):
+                seen.add(res["path"])
+                yield res
+            return
+        except TerminatedWorkerError:
+            pass
+        rest = []
+        for s in pending:
+            if str(s.path) in seen:
+                continue
+            if _finished(s.path):  # done, its result lost with the pool
+                yield {"path": str(s.path), "status": "ok", "error": None}
+            else:
+                rest.append(s)
+        # the jobs running when the worker died (every job left, if none says so)
+        suspects = [s for s in rest if running_marker(s).exists()] or rest
+        for s in suspects:
+            try:
+                yield get_reusable_executor(max_workers=1).submit(run_job, s, wait).result()
+            except TerminatedWorkerError as exc:
+                codes = str(exc).split("The exit codes of the workers are", 1)[-1].strip().split("\n")[0].strip(" .")
+                yield record_death(s, f"exit codes {codes}" if codes else "killed")
+        pending = [s for s in rest if s not in suspects]
 
 
 
