@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from pourbench.methods import TrajectoryGenerator
+from pourbench.methods import OpenLoopGenerator, TrajectoryGenerator
 
 
 class _Fake(TrajectoryGenerator):
@@ -49,6 +49,33 @@ class RaisesInFit(_Fake):
         raise RuntimeError("plugin exploded inside fit")
 
 
+class FloatStop(_Fake):
+    """Stop flags of floats: 0.01 would be cast to True."""
+
+    name = "floatstop"
+
+    def _step(self):
+        return np.full(self.n, 0.1), np.full(self.n, 0.01)
+
+
+class ComplexOmega(_Fake):
+    name = "complexomega"
+
+    def _step(self):
+        return np.full(self.n, 0.1 + 1j), np.zeros(self.n, bool)
+
+
+class EmptyPlan(OpenLoopGenerator):
+    name = "emptyplan"
+
+    def fit(self, train, seed=0):
+        self.fitted_ = True
+        return self
+
+    def plan(self, contexts):
+        return [np.zeros(0)] * contexts.n
+
+
 class ExitsInFit(_Fake):
     """A plugin that ends the process from ``fit`` (``sys.exit(0)``)."""
 
@@ -87,7 +114,8 @@ def register(monkeypatch, *names):
     from pourbench import methods
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
-    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, ExitsInFit, Spy)}
+    classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, ExitsInFit, FloatStop,
+                                            ComplexOmega, EmptyPlan, Spy)}
     for name in names:
         monkeypatch.setitem(methods.BUILTINS, name, f"tests.fakes:{classes[name]}")
 

@@ -21,7 +21,8 @@ def data(bench_dataset, tmp_path_factory):
 def fake_methods(monkeypatch):
     from tests.fakes import register
 
-    register(monkeypatch, "diverges", "neverstops", "raisesinfit", "exitsinfit")
+    register(monkeypatch, "diverges", "neverstops", "raisesinfit", "exitsinfit", "floatstop", "complexomega",
+             "emptyplan")
 
 
 def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
@@ -37,6 +38,19 @@ def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
     never = df[(df.method == "neverstops")].set_index("metric").value
     assert never["stopped"] == 0.0 and never["cut"] == 1.0  # cut at T_max and recorded as such
     assert set(df.method) == {"neverstops", "mean"} and (df.method == "mean").sum() == 14
+
+
+@pytest.mark.parametrize("method, fragment", [
+    ("floatstop", "returned stop of dtype float64 at step 0; expected booleans"),
+    ("complexomega", "returned omega of dtype complex128 at step 0; expected real numbers"),
+    ("emptyplan", "emptyplan.plan returned 8 plans for 8 contexts, empty for trial(s) [0, 1, 2, 3, 4]"),
+])
+def test_a_rollout_is_checked_like_an_input(data, tmp_path, fake_methods, method, fragment):
+    """Nothing a method returns is cast into a valid-looking rollout: a failed record that
+    names the method and what it returned."""
+    rep = run_config(methods=[method], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
+    assert not rep.ok and [read_job(f["path"]).method for f in rep.failed] == [method]
+    assert fragment in rep.failed[0]["error"]
 
 
 def test_same_seed_same_summary(data, tmp_path):

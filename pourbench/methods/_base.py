@@ -244,6 +244,11 @@ class OpenLoopGenerator(TrajectoryGenerator):
     def reset(self, contexts: Contexts) -> None:
         plans = self.plan(contexts)
         n = contexts.n
+        if len(plans) != n or any(np.size(p) == 0 for p in plans):
+            empty = [i for i, p in enumerate(plans) if np.size(p) == 0]
+            raise ValueError(f"{self.name}.plan returned {len(plans)} plans for {n} contexts"
+                             + (f", empty for trial(s) {empty[:5]}" if empty else "")
+                             + "; expected one non-empty trajectory per context")
         lengths = np.array([max(2, min(len(p), contexts.t_max)) for p in plans])
         T = int(lengths.max())
         table = np.empty((n, T))

@@ -61,11 +61,18 @@ def rollout(method: TrajectoryGenerator, env: Environment, z: ArrayLike, theta_1
     active = np.ones(n, bool)
     for t in range(t_max - 1):
         omega, stop = method.step(theta[:, t].copy(), force[:, t].copy())
-        omega = np.asarray(omega, dtype=float)
-        stop = np.asarray(stop)
+        omega, stop = np.asarray(omega), np.asarray(stop)
         if omega.shape != (n,) or stop.shape != (n,):
             raise RolloutError(f"{method.name}.step returned shapes {omega.shape} and {stop.shape}; "
                                f"expected ({n},) and ({n},)")
+        # checked like an input: a real angle increment and a yes/no per trial, never cast
+        if omega.dtype.kind not in "iuf":
+            raise RolloutError(f"{method.name}.step returned omega of dtype {omega.dtype} at step {t}; expected "
+                               "real numbers (degrees per step)")
+        if stop.dtype != bool:
+            raise RolloutError(f"{method.name}.step returned stop of dtype {stop.dtype} at step {t}; expected "
+                               "booleans (a float or string would be cast to True)")
+        omega = omega.astype(float)
         if not np.isfinite(omega[active]).all():
             raise RolloutError(f"{method.name}.step returned non-finite omega at step {t}")
         theta[:, t + 1] = np.where(active, theta[:, t] + omega, theta[:, t])
