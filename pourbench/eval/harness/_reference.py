@@ -76,13 +76,12 @@ def reference_rollout(spec, dataset: PourDataset, test: PourDataset, horizon: in
     ``horizon`` samples, and what the record says of it."""
     again, info = _again(spec.out_dir, dataset, spec.dataset_hash, spec.seed)
     where = {t: i for i, t in enumerate(again.trial_ids)}
-    rows = [where[t] for t in test.trial_ids]
-    lengths = np.minimum(again.lengths[rows], horizon).astype(np.int64)
-    theta = np.empty((len(rows), horizon))
-    for k, (i, L) in enumerate(zip(rows, lengths)):
-        theta[k, :L] = again.theta[i, :L]
-        theta[k, L:] = again.theta[i, L - 1]
-    stopped = again.lengths[rows] <= horizon
+    redo = again.subset([where[t] for t in test.trial_ids])
+    lengths = np.minimum(redo.lengths, horizon).astype(np.int64)
+    # padded with each redo's last value, as a rollout is, out to the horizon
+    theta = redo.padded("theta", "last")[:, :horizon]
+    theta = np.pad(theta, ((0, 0), (0, horizon - theta.shape[1])), mode="edge")
+    stopped = redo.lengths <= horizon
     judge = {"env": "lab", "redo_seed": spec.seed, "redone_in_lab": int(info.get("redone", -1)),
              "outside_protocol": int(info.get("outside_protocol", -1))}
     return Rollout(theta=theta, force=np.zeros_like(theta), lengths=lengths, stopped=stopped), judge

@@ -13,7 +13,7 @@ from scipy import stats
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ..metrics import METRICS, report_metrics
-from ..records import REFERENCE, JobRecord, config_id, load_records
+from ..records import REFERENCE, JobRecord, config_id, contenders, load_records
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
 from ._verdict import verdict_markdown
@@ -106,8 +106,7 @@ def _unavailable(records: list[JobRecord], metric: str) -> set:
 def judge_lines(records: list[JobRecord]) -> list[str]:
     """What judged the jobs' closed loops, and which metrics are not available and why."""
     lines = []
-    # the reference's records are the lab's redo, judged by no frc
-    frc = [r for r in records if r.env == "frc" and ((r.extra or {}).get("judge") or {}).get("env") == "frc"]
+    frc = [r for r in contenders(records) if r.env == "frc"]  # the reference's redo is judged by no frc
     if frc:
         judges = {(r.split, r.fold_name): (r.extra or {}).get("judge") or {} for r in frc}
         mse = [j["frc_training_mse_lbf2"] for j in judges.values() if "frc_training_mse_lbf2" in j]

@@ -32,6 +32,7 @@ stores), so it can be redrawn for any results directory without rerunning a job.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections import defaultdict
 
@@ -70,12 +71,20 @@ def _pool_folds(parts: list[tuple[float, np.ndarray]]) -> tuple[float, np.ndarra
     return float(np.mean([p[0] for p in parts])), np.mean([p[1] for p in parts], axis=0)
 
 
+@functools.lru_cache(maxsize=32)
+def _shared_counts(n: int, n_boot: int, key: int) -> np.ndarray:
+    """The trial resamples of a (split, fold), drawn once for every method and metric of a report."""
+    counts = resample_counts(n, n_boot, key)
+    counts.flags.writeable = False
+    return counts
+
+
 def _cell_replicates(values: np.ndarray, split_name: str, fold: tuple, statistic: str, n_boot: int):
     """(estimate, replicates) of one (method, split, fold) from its per-trial values
     ``(n_seeds, n_trials)``: seeds and trials resampled together."""
     n = values.shape[1]
     key = resample_key(split_name, fold)
-    counts = resample_counts(n, n_boot, key)
+    counts = _shared_counts(n, n_boot, key)
     per_seed = np.array([statistic_replicates(v, counts, statistic) for v in values])
     reps = combine_seeds(per_seed, seed_counts(values.shape[0], n_boot, key))
     est = float(np.mean([np.mean(v) if statistic == "mean" else np.median(v) for v in values]))
@@ -120,12 +129,9 @@ def w1_intervals(records: list[JobRecord]) -> dict:
     """``(method, split) -> (W1-ratio, low, high)``: the mean over the cell's seeds (and
     folds), and the interval of the jobs' recorded replicates combined over seeds (see
     the module docstring); cells with a record without replicates are left out."""
-    by_fold = defaultdict(dict)
-    for r in records:
-        by_fold[r.method, r.split, r.fold_name][r.seed] = r
     by_cell = defaultdict(list)
     incomplete = set()
-    for (m, sp, _), seeds in by_fold.items():
+    for (m, sp, _), seeds in _grouped(records).items():
         recs = [r for _, r in sorted(seeds.items())]
         boots = [job_w1_bootstrap(r) for r in recs]
         if any(b is None for b in boots):
