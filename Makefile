@@ -5,7 +5,15 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results full robustness paper test lint bench figures diagnosis docs clean
+.PHONY: setup run results full robustness paper test lint bench figures diagnosis development docs clean
+
+# The lab's draws, fixed before any run on them (issue 33): draw 0 is the reported one
+# (results/default, results/paper); phase-bc's design choices are made on DEV_LAB_SEED
+# alone (`make development`), which no reported result uses; FRESH_LAB_SEED was neither
+# developed on nor reported before phase-bc's defaults were frozen: the robustness
+# comparison and the controls run on it, beside draw 0
+DEV_LAB_SEED := 1
+FRESH_LAB_SEED := 2
 
 # TORCH_INDEX: a wheel index to take torch from first (e.g. PyTorch's CPU-only index, so
 # that the pin torch==2.13.0 does not pull the multi-GB CUDA build); see README
@@ -35,10 +43,10 @@ results: $(STAMP)
 full: $(STAMP)
 	$(BIN)/pourbench run --config protocols/full.toml --out results/local/full
 
-# the default protocol on lab draws 0 and 1 (lab 0's jobs are results/default's, referred to,
-# not copied): rank agreement in results/robustness, rank plots in paper_figs
+# the default protocol on lab draws 0 and FRESH_LAB_SEED (lab 0's jobs are results/default's,
+# referred to, not copied): rank agreement in results/robustness, rank plots in paper_figs
 robustness: $(STAMP)
-	$(BIN)/pourbench robustness --lab-seeds 0,1 --reuse 0=results/default --out results/robustness --figures paper_figs
+	$(BIN)/pourbench robustness --lab-seeds 0,$(FRESH_LAB_SEED) --reuse 0=results/default --out results/robustness --figures paper_figs
 
 # the paper's own experiment (protocols/paper.toml: the learned frc as the environment, lstm
 # against dmp, gmr, fpca, the verdict rule): results/paper and the paper's figures, paper_figs/paper
@@ -67,11 +75,22 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_hot_paths.py --out results/bench_hot_paths.md
 	$(BIN)/python benchmarks/bench_physics.py --out results/bench_physics.txt
 
-# why the paper's LSTM fails in closed loop and what lstm-robust changes: results/lstm/;
-# whether phase-bc pours by the force (the force frozen at its first value): results/phase_bc/
+# why the paper's LSTM fails in closed loop: results/lstm/; whether phase-bc pours by the
+# force: the controls of protocols/phase_bc_controls.toml (its pre-registered tests) on draw 0
+# and on the fresh draw, the policy's own jobs taken from results/default and from
+# results/robustness (run `make results` and `make robustness` first): results/phase_bc/
+CONTROLS := protocols/phase_bc_controls.toml
 diagnosis: $(STAMP)
 	$(BIN)/python benchmarks/diagnose_lstm.py
-	$(BIN)/python benchmarks/diagnose_phase_bc.py
+	$(BIN)/pourbench run --config $(CONTROLS) --lab-seed 0 --reuse results/default --out results/phase_bc/controls-lab0
+	$(BIN)/pourbench run --config $(CONTROLS) --lab-seed $(FRESH_LAB_SEED) --reuse results/robustness/lab-$(FRESH_LAB_SEED) \
+		--out results/phase_bc/controls-lab$(FRESH_LAB_SEED)
+	$(BIN)/python benchmarks/diagnose_phase_bc.py results/phase_bc/controls-lab0,results/default \
+		results/phase_bc/controls-lab$(FRESH_LAB_SEED),results/robustness/lab-$(FRESH_LAB_SEED)
+
+# phase-bc's development: its variants on the development draw (never draw 0 or the fresh one)
+development: $(STAMP)
+	$(BIN)/python benchmarks/choose_feedback_policy.py --lab-seed $(DEV_LAB_SEED) --out results/phase_bc/development.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -33,8 +33,25 @@ never passes upright, it latches at the latest after the longest forward part se
 (times ``1.5``), and it approaches upright at least exponentially (``return_tau``).
 
 Everything it learns comes from the recorded demonstrations (theta and the sensed force);
-the lab's physics never produces a target.  ``force_input="frozen"`` replaces the sensed
-force by its first value: the ablation that shows the policy pours *by* the force.
+the lab's physics never produces a target.
+
+What is engineered and what is learned.  Engineered: the progress feature ``q`` and its
+rate (the lab's demonstrator turns back on a straight line in exactly these two, see
+docs/methods.md), the phase machine, the drawn rest and hold, and the limits above.
+Learned: the velocity profile of each phase and where in (tilt, q, dq/dt, clock, z) the
+demonstrators turned back.  Three controls measure what the force is worth
+(``benchmarks/diagnose_phase_bc.py``):
+
+* ``progress_input="average"``: the **force-blind twin**, trained and rolled out with
+  ``q`` and ``dq/dt`` replaced by their training-average profile over the time since the
+  tilt began (it can still time its pour by the clock and the context);
+* ``force_input="shuffled"``: the policy as trained, fed the sensed force of the
+  training demonstration with the nearest context, rescaled to this rollout's
+  ``f_init`` and ``f_final`` (so its ``q`` is the donor's) and aligned on the time since
+  the tilt began;
+* ``progress_input="raw"``: the networks read the low-passed force and its rate in
+  newtons-per-second units fixed by the training set, and ``z`` (which holds ``f_init``
+  and ``f_final``), instead of ``q`` and ``dq/dt``: what the engineered feature carries.
 """
 
 from __future__ import annotations
@@ -59,6 +76,15 @@ SECOND_POUR_DEG = 3.0  # a demonstration that tilts on by this much after its pe
 N_CONTEXT = 8
 Z_COLUMNS = slice(4, 4 + N_CONTEXT)  # z's columns in both networks' inputs (after tilt, q, flow, clock)
 _REST, _FORWARD, _RETURN, _HOLD = 0, 1, 2, 3
+
+
+def _pad_last(rows: list) -> np.ndarray:
+    """``(n, max length)``: each row padded with its last value."""
+    out = np.empty((len(rows), max(len(r) for r in rows)))
+    for k, r in enumerate(rows):
+        out[k, :len(r)] = r
+        out[k, len(r):] = r[-1]
+    return out
 
 
 def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Module:
@@ -107,10 +133,19 @@ class PhaseBCPolicy(TrajectoryGenerator):
         finds states no row covers.
     row_step : int
         Train on every ``row_step``-th step of each demonstration (each copy from its own
-        random first step): rows 1/60 s apart are near copies, and half the rows halve
-        the fit's cost.
-    force_input : {"sensed", "frozen"}
-        ``"frozen"``: the ablation, the force held at its first value.
+        random first step): rows 1/60 s apart are near copies.  4 (0.6.0: 2) was chosen on
+        the development draw (lab 1, docs/results.md): a third of the fitting time, the
+        W1-ratio within the seeds' spread of every second step's.
+    progress_input : {"fraction", "average", "raw"}
+        What the networks read as progress: ``q`` and ``dq/dt`` from the sensed force
+        (``"fraction"``), their training-average profile over the time since the tilt
+        began (``"average"``: the force-blind twin), or the low-passed force and its rate,
+        standardised by the training set's mean ``f_init`` and mean drop (``"raw"``).
+    force_input : {"sensed", "shuffled"}
+        Which force a rollout reads: its own, or (``"shuffled"``, a control) the recorded
+        force of the training demonstration with the nearest standardised context,
+        rescaled to this rollout's ``f_init`` and ``f_final`` and aligned on the time since
+        the tilt began (never its own force: a rollout of a training trial gets another's).
     progress : bool
         Show a progress bar over the epochs.
 
@@ -138,17 +173,20 @@ class PhaseBCPolicy(TrajectoryGenerator):
         "context_noise": [Interval(float, 0, None)], "tilt_noise": [Interval(float, 0, 90)], "clock_input": [bool],
         "copies": [Interval(int, 0, 20)], "row_step": [Interval(int, 1, 60)],
         "correction_s": [Interval(float, 0, 10, "right")],
-        "force_input": [Options({"sensed", "frozen"})], "progress": [bool]}
+        "progress_input": [Options({"fraction", "average", "raw"})],
+        "force_input": [Options({"sensed", "shuffled"})], "progress": [bool]}
 
     @classmethod
     def get_test_params(cls):
-        return [{"epochs": 1, "hidden": 16}, {"epochs": 1, "hidden": 8, "chunk": 4, "phases": "none"}]
+        return [{"epochs": 1, "hidden": 16}, {"epochs": 1, "hidden": 8, "chunk": 4, "phases": "none"},
+                {"epochs": 1, "hidden": 8, "progress_input": "average"},
+                {"epochs": 1, "hidden": 8, "progress_input": "raw"}]
 
     def __init__(self, hidden: int = 64, epochs: int = 12, batch_size: int = 1024, lr: float = 3e-3,
                  chunk: int = 10, ensemble_decay: float = 0.01, phases: str = "learned", smooth_s: float = 0.1,
                  flow_s: float = 0.25, return_tau: float = 0.5, context_noise: float = 2.0,
                  clock_input: bool = True, tilt_noise: float = 3.0, copies: int = 2, correction_s: float = 0.3,
-                 row_step: int = 2,
+                 row_step: int = 4, progress_input: str = "fraction",
                  force_input: str = "sensed", progress: bool = True):
         self.hidden = hidden
         self.epochs = epochs
@@ -166,6 +204,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
         self.copies = copies
         self.correction_s = correction_s
         self.row_step = row_step
+        self.progress_input = progress_input
         self.force_input = force_input
         self.progress = progress
 
@@ -208,23 +247,38 @@ class PhaseBCPolicy(TrajectoryGenerator):
         return lfilter([1.0], [1.0, -keep], e)
 
     def _rows(self, train, rng):
-        """The training rows: (demonstrated limits, velocity inputs, velocity targets
-        ``(rows, chunk)``, switch inputs, switch labels, copy-the-last-velocity MSE)."""
+        """The training rows: (the fitted state they imply (the demonstrated limits, the
+        progress constants), velocity inputs, velocity targets ``(rows, chunk)``, switch
+        inputs, switch labels, copy-the-last-velocity MSE).  Sets nothing on ``self``."""
         dt = float(train.dt)
         gain = smoothing_gain(dt, self.smooth_s)
         flow_steps = max(1, int(round(self.flow_s / dt)))
+        demos = [(i, seg) for i, seg in enumerate(self._segments(train)) if seg is not None]
+        if not demos:
+            raise ValueError("phase-bc: no training demonstration with a pour (a tilt of 5 deg or more)")
+        smoothed = {i: lowpass(train.force[i, :int(train.lengths[i])], gain) for i, _ in demos}
+        # every demonstration's force from the step its rows start: the donors of
+        # force_input="shuffled" and the source of the force-blind twin's average profile
+        onset_force = _pad_last([train.force[i, t0:int(train.lengths[i])] for i, (t0, _, _) in demos])
+        onset_q = _pad_last([poured_fraction(smoothed[i][t0:], train.context[i]) for i, (t0, _, _) in demos])
+        progress = {"onset_force_": onset_force.astype(np.float32),
+                    "onset_context_": train.context[[i for i, _ in demos]].astype(np.float64),
+                    "average_progress_": onset_q.mean(0), "force_center_": float(train.context[:, 0].mean()),
+                    "force_scale_": float(np.maximum(train.context[:, 0] - train.context[:, 2], 1e-6).mean())}
+        average = progress["average_progress_"]
         X, V, W, S, copy_err = [], [], [], [], []
         rests, holds, forward_s, peaks = [], [], [], []
-        for i, seg in enumerate(self._segments(train)):
-            if seg is None:
-                continue
-            t0, peak, settle = seg
+        for i, (t0, peak, settle) in demos:
             L = int(train.lengths[i])
             th = train.theta[i, :L]
             z = train.context[i]
-            q = poured_fraction(lowpass(train.force[i, :L], gain), z)
-            flow = flow_rate(q, flow_steps, dt)
             t = np.arange(t0, settle)
+            if self.progress_input == "average":
+                since = np.minimum(t - t0, average.size - 1)
+                q, flow = average[since], flow_rate(average, flow_steps, dt)[since]
+            else:
+                signal = self._signal(smoothed[i], z, progress)
+                q, flow = signal[t], flow_rate(signal, flow_steps, dt)[t]
             clock = (t - t0) * dt
             returning = (t >= peak).astype(np.float32)
             return_s = np.where(t >= peak, (t - peak) * dt, 0.0)
@@ -235,7 +289,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
             for k, offset in enumerate(offsets):
                 # every row_step-th step: rows 1/60 s apart are near copies of each other
                 r = slice(int(rng.integers(self.row_step)) if k else 0, None, self.row_step)
-                state = self._state(th[t[r]] - th[0] + offset[r], q[t[r]], flow[t[r]], clock[r], z_rows[r])
+                state = self._state(th[t[r]] - th[0] + offset[r], q[r], flow[r], clock[r], z_rows[r])
                 X.append(self._velocity_input(state, returning[r], return_s[r]))
                 S.append(state)
                 W.append(returning[r])
@@ -246,13 +300,20 @@ class PhaseBCPolicy(TrajectoryGenerator):
             holds.append(L - settle)
             forward_s.append((peak - t0) * dt)
             peaks.append(th[peak] - th[0])
-        if not X:
-            raise ValueError("phase-bc: no training demonstration with a pour (a tilt of 5 deg or more)")
         limits = {"rest_steps_": np.asarray(rests), "hold_steps_": np.asarray(holds),
                   "max_forward_s_": float(np.max(forward_s)), "max_excursion_": float(np.max(peaks)),
-                  "n_skipped_": len(train) - len(rests)}
+                  "n_skipped_": len(train) - len(rests), **progress}
         return (limits, np.concatenate(X), np.concatenate(V).astype(np.float32), np.concatenate(S),
                 np.concatenate(W).astype(np.float32), float(np.mean(np.concatenate(copy_err))))
+
+    def _signal(self, f_smooth, z, fitted=None):
+        """The progress signal read from the smoothed force: ``q``, or (``progress_input="raw"``)
+        the force itself, centred and scaled by training-set constants (``fitted``'s, default
+        the fitted ones; never this trial's)."""
+        if self.progress_input == "raw":
+            fitted = fitted or {"force_center_": self.force_center_, "force_scale_": self.force_scale_}
+            return (np.asarray(f_smooth, float) - fitted["force_center_"]) / fitted["force_scale_"]
+        return poured_fraction(f_smooth, z)
 
     def _z_std(self, z):
         return (np.asarray(z, float) - self.z_mean_) / self.z_scale_
@@ -313,8 +374,14 @@ class PhaseBCPolicy(TrajectoryGenerator):
         self._dt = contexts.dt
         self._gain = smoothing_gain(contexts.dt, self.smooth_s)
         self._flow_steps = max(1, int(round(self.flow_s / contexts.dt)))
-        self._f_smooth = self._f_1.copy()
-        self._q_past = [poured_fraction(self._f_1, self._z)] * self._flow_steps
+        if self.force_input == "shuffled":
+            self._donor_force = self._donor_forces()
+            self._f_smooth = self._donor_force[:, 0].copy()
+        else:
+            self._f_smooth = self._f_1.copy()
+        first = (np.full(n, self.average_progress_[0]) if self.progress_input == "average"
+                 else self._signal(self._f_smooth, self._z))
+        self._q_past = [first] * self._flow_steps
         self._rest, self._hold = self._still_parts(contexts)
         # the return must fit before t_max: 6 time constants bring any tilt within REST_DEG
         latest = (contexts.t_max - 1) * contexts.dt - 6 * self.return_tau - self._hold * contexts.dt
@@ -322,9 +389,24 @@ class PhaseBCPolicy(TrajectoryGenerator):
         self._phase = np.full(n, _REST)
         self._t = np.zeros(n, int)  # steps in the current phase
         self._clock = np.zeros(n)  # s since the motion began
+        self._steps = np.zeros(n, int)  # steps since the motion began
         self._plan_sum = np.zeros((n, self.chunk))
         self._plan_weight = np.zeros((n, self.chunk))
         self._peak = np.zeros(n)
+
+    def _donor_forces(self) -> np.ndarray:
+        """``(n, steps)``: for each rollout the recorded force of the training demonstration
+        nearest in standardised context (never one with this very context: a rollout of a
+        training trial gets another's), from the step its rows start, rescaled so that its
+        ``q`` under this rollout's ``f_init`` and ``f_final`` is the donor's."""
+        donors_z = self._z_std(self.onset_context_)
+        distance = ((self._z_in[:, None, :] - donors_z[None, :, :]) ** 2).sum(-1)
+        distance[distance == 0.0] = np.inf
+        donor = np.argmin(distance, axis=1)
+        dz = self.onset_context_[donor]
+        drop = np.maximum(self._z[:, 0] - self._z[:, 2], 1e-6)
+        donor_drop = np.maximum(dz[:, 0] - dz[:, 2], 1e-6)
+        return self._z[:, :1] - (dz[:, :1] - self.onset_force_[donor]) * (drop / donor_drop)[:, None]
 
     def _still_parts(self, contexts: Contexts) -> tuple[np.ndarray, np.ndarray]:
         """Each rollout's rest and hold (steps), drawn from the training demonstrations'
@@ -340,9 +422,15 @@ class PhaseBCPolicy(TrajectoryGenerator):
 
     def step(self, theta_t, f_t):
         dt = self._dt
-        f = self._f_1 if self.force_input == "frozen" else np.asarray(f_t, float)
+        if self.force_input == "shuffled":
+            f = self._donor_force[np.arange(self._steps.size), np.minimum(self._steps, self._donor_force.shape[1] - 1)]
+        else:
+            f = np.asarray(f_t, float)
         self._f_smooth = self._f_smooth + self._gain * (f - self._f_smooth)
-        q = poured_fraction(self._f_smooth, self._z)
+        if self.progress_input == "average":
+            q = self.average_progress_[np.minimum(self._steps, self.average_progress_.size - 1)]
+        else:
+            q = self._signal(self._f_smooth, self._z)
         flow = (q - self._q_past.pop(0)) / (self._flow_steps * dt)
         self._q_past.append(q)
         rel = np.asarray(theta_t, float) - self._theta_1
@@ -392,5 +480,6 @@ class PhaseBCPolicy(TrajectoryGenerator):
         omega = np.where(phase == _HOLD, 0.0, omega)
         stop = (phase == _HOLD) & (self._t >= self._hold)
         self._clock += np.where(phase == _REST, 0.0, dt)
+        self._steps += phase != _REST
         self._t += 1
         return omega, stop
