@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import inspect
 from collections.abc import Callable, Sequence
 import tempfile
 
@@ -181,9 +182,21 @@ def check_no_work_in_init(generator: TrajectoryGenerator, dataset: PourDataset |
 
 
 def check_get_set_params(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
-    """``get_params`` round-trips through the constructor and ``set_params``; unknown names raise."""
+    """``get_params`` reports every argument of ``__init__`` with the value it was given (an
+    override that leaves one out would let two configurations share a job key), and
+    round-trips through the constructor and ``set_params``; unknown names raise."""
     name = _name(generator)
     params = generator.get_params()
+    signature = [p for p in inspect.signature(type(generator).__init__).parameters.values()
+                 if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    missing = sorted({p.name for p in signature} - set(params))
+    assert not missing, f"{name}: get_params() leaves out the __init__ argument(s) {missing}"
+    defaults = {p.name: p.default for p in signature if p.default is not p.empty}
+    built = type(generator)(**copy.deepcopy(defaults)) if len(defaults) == len(signature) else None
+    if built is not None:
+        got = built.get_params()
+        changed = sorted(k for k, v in defaults.items() if not _same(got[k], v))
+        assert not changed, f"{name}: get_params() of a default instance differs from __init__'s defaults for {changed}"
     rebuilt = type(generator)(**copy.deepcopy(params))
     assert _same(rebuilt.get_params(), params), f"{name}: type(g)(**g.get_params()).get_params() differs"
     other = clone(generator)

@@ -68,7 +68,30 @@ class _UsesForceSecretly(MedianPour):
         return omega + 1e-3 * np.asarray(f_t), stop
 
 
+class _HidesAParameter(MedianPour):
+    """A ``get_params`` that leaves one out: two configurations would share a job key."""
+
+    def __init__(self, scale: float = 1.0, offset: float = 0.0):
+        self.scale = scale
+        self.offset = offset
+
+    def get_params(self, deep=True):
+        return {"scale": self.scale}
+
+
+class _ReportsAnotherDefault(MedianPour):
+    def get_params(self, deep=True):
+        return {"scale": 2.0 * self.scale}
+
+
 def test_checks_catch_what_they_promise():
+    from pourbench.testing import check_get_set_params
+
+    with pytest.raises(AssertionError, match=r"leaves out the __init__ argument\(s\) \['offset'\]"):
+        check_get_set_params(_HidesAParameter())
+    with pytest.raises(AssertionError, match=r"differs from __init__'s defaults for \['scale'\]"):
+        check_get_set_params(_ReportsAnotherDefault())
+    check_get_set_params(MedianPour())
     with pytest.raises(AssertionError, match="other than its parameters"):
         check_no_work_in_init(_WorkInInit())
     with pytest.raises(AssertionError, match="_scale"):
