@@ -36,6 +36,52 @@ VARIANTS = {"phase-bc-raw": "raw-force variant"}
 ORDER = [*CONTROLS, POLICY, *VARIANTS]
 LABELS = {**CONTROLS, POLICY: "(c) as it is", **VARIANTS}
 ALPHA = 0.05
+BASELINES = ("dmp", "knn", "force-servo")
+
+
+def target_rows(records) -> list[dict]:
+    """Issue 33's targets per split, from a draw's records of ``phase-bc`` and the baselines:
+    the cell values are means over seeds of the per-job metric (median |pour error| %, W1-ratio)."""
+    def mean(method, sp, metric):
+        v = [abs(r.metrics[metric]) for r in records if r.method == method and r.split == sp]
+        return float(np.mean(v)) if v else float("nan")
+
+    rows = []
+    for sp in SPLITS:
+        w1 = sorted(r.metrics["w1_ratio"] for r in records if r.method == POLICY and r.split == sp)
+        stopped = [r.metrics["stopped"] for r in records if r.method == POLICY and r.split == sp]
+        if not w1:
+            continue
+        pe = {m: mean(m, sp, "pour_error_pct") for m in (POLICY, *BASELINES)}
+        w = {m: mean(m, sp, "w1_ratio") for m in (POLICY, *BASELINES)}
+        rows.append({"split": sp, "least_stopped": min(stopped), "pour_error": pe, "w1_ratio": w,
+                     "seeds_w1": w1, "pour_error_le_dmp": pe[POLICY] <= pe["dmp"],
+                     "pour_error_ratio_servo": pe[POLICY] / pe["force-servo"],
+                     "w1_le_knn_lt_servo": w[POLICY] <= w["knn"] and w[POLICY] < w["force-servo"],
+                     "worst_seed_ok": w1[-1] <= max(3 * w1[0], w1[0] + 0.2)})
+    return rows
+
+
+def targets_markdown(rows) -> list[str]:
+    lines = ["Issue 33's targets (means over seeds of each job's value):", "",
+             "| split | least stopped (seed) | median pour error %: phase-bc / dmp / force-servo | <= dmp | "
+             "/ servo's | W1-ratio: phase-bc / knn / force-servo | <= knn and < servo | W1 per seed | "
+             "worst <= max(3x best, best + 0.2) |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        pe, w = r["pour_error"], r["w1_ratio"]
+        lines.append(f"| {r['split']} | {r['least_stopped']:.3g} | {pe[POLICY]:.3g} / {pe['dmp']:.3g} / "
+                     f"{pe['force-servo']:.3g} | {'yes' if r['pour_error_le_dmp'] else 'no'} | "
+                     f"{r['pour_error_ratio_servo']:.2f} | {w[POLICY]:.3g} / {w['knn']:.3g} / {w['force-servo']:.3g} | "
+                     f"{'yes' if r['w1_le_knn_lt_servo'] else 'no'} | "
+                     f"{' / '.join(f'{x:.3g}' for x in r['seeds_w1'])} | "
+                     f"{'yes' if r['worst_seed_ok'] else 'no'} |")
+    n = len(rows)
+    lines += ["", f"Stopped >= 0.95 on every seed: {sum(r['least_stopped'] >= 0.95 for r in rows)} of {n}; "
+              f"median pour error <= dmp's: {sum(r['pour_error_le_dmp'] for r in rows)} of {n}; within 2x "
+              f"force-servo's: {sum(r['pour_error_ratio_servo'] <= 2 for r in rows)} of {n}; W1-ratio <= knn's and "
+              f"< force-servo's: {sum(r['w1_le_knn_lt_servo'] for r in rows)} of {n}; worst seed within bounds: "
+              f"{sum(r['worst_seed_ok'] for r in rows)} of {n}.", ""]
+    return lines
 
 
 def trial_errors(records, method: str, split_name: str) -> dict:
@@ -55,13 +101,15 @@ def control_tests(records) -> list[dict]:
         base = trial_errors(records, POLICY, sp)
         for control in CONTROLS:
             other = trial_errors(records, control, sp)
+            if not base or not other:
+                continue
             ids = sorted(set(base) & set(other))
             diff = np.array([other[i] - base[i] for i in ids])
             diff = diff[np.isfinite(diff)]
             p = float(wilcoxon(diff, alternative="greater").pvalue) if np.any(diff != 0) else 1.0
             tests.append({"split": sp, "control": control, "n_trials": len(diff),
                           "median_difference": float(np.median(diff)) if diff.size else float("nan"), "p": p})
-    for t, adj in zip(tests, holm([t["p"] for t in tests])):
+    for t, adj in zip(tests, holm([t["p"] for t in tests]) if tests else []):
         t["p_holm"] = float(adj)
         t["worse"] = bool(adj < ALPHA)
     return tests
@@ -125,14 +173,17 @@ def main(argv=None):
             ok, bad = load_records(job_files(folder))
             records += ok
             failed += bad
-        records = list({r.key: r for r in records if r.method in ORDER}.values())
+        every = list({r.key: r for r in records}.values())
+        records = [r for r in every if r.method in ORDER]
         failed = [r for r in failed if r.method in ORDER]
         if failed:
             lines.append(f"{len(failed)} failed jobs in {run}: " + ", ".join(f"{r.method} {r.split} s{r.seed}"
                                                                             for r in failed))
         tests = control_tests(records)
         lines += draw_markdown(run.name, lab_seed, records, tests)
-        summary.append({"run": str(run), "lab_seed": lab_seed, "tests": tests,
+        targets = target_rows(every)
+        lines += targets_markdown(targets)
+        summary.append({"run": str(run), "lab_seed": lab_seed, "tests": tests, "targets": targets,
                         "cells": {f"{m}|{sp}": v for (m, sp), v in cells(records).items()}})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
