@@ -115,27 +115,33 @@ def _plugin_on_path(tmp_path, name, fit_body):
     return root
 
 
-@pytest.mark.parametrize("name, fit_body, fragment", [
-    ("killer", "os._exit(3)", "the process running this job died (exit codes {EXIT(3)})"),
-    ("quitter", "sys.exit(0)", "the method called sys.exit(0)"),
-])
-def test_a_plugin_that_ends_its_worker_fails_alone_and_the_run_finishes(data, tmp_path, name, fit_body, fragment):
-    """With two workers: the culprit gets a failed record naming the cause, the jobs beside
-    it are recorded, the run exits 1 with its report, and a resume finishes the same way."""
+ENDINGS = {  # plugin name -> (its fit's body, the cause its failed record must name)
+    "killer": ("os._exit(3)", "the process running this job died (exit codes {EXIT(3)})"),
+    "quitter": ("sys.exit(0)", "the method called sys.exit(0)"),
+}
+
+
+def test_plugins_that_end_their_worker_fail_alone_and_the_run_finishes(data, tmp_path):
+    """With two workers, one plugin that kills its worker and one that calls sys.exit in the
+    same run: each culprit gets a failed record naming its cause, the jobs beside them are
+    recorded, the run exits 1 with its report, and a resume finishes the same way."""
     import json
     import os
     import subprocess
     import sys
 
-    site = _plugin_on_path(tmp_path, name, fit_body)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    sites = [_plugin_on_path(tmp_path / name, name, body) for name, (body, _) in ENDINGS.items()]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, sites), os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods",
-           f"mean,knn,{name}", "--splits", SPLIT[0], "--data", str(data), "--out", str(out), "--jobs", "2", "--quiet"]
+           "mean,knn," + ",".join(ENDINGS), "--splits", SPLIT[0], "--data", str(data), "--out", str(out),
+           "--jobs", "2", "--quiet"]
     for _ in range(2):  # the run, then a resume
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 1, proc.stderr[-2000:]
         recs = {r["method"]: r for r in (json.loads(p.read_text()) for p in (out / "jobs").glob("*.json"))}
         assert recs["mean"]["status"] == recs["knn"]["status"] == "ok"
-        assert recs[name]["status"] == "failed" and fragment in recs[name]["error"]
-        assert f"{name} / {SPLIT[0]}" in (out / "report.md").read_text()
+        report = (out / "report.md").read_text()
+        for name, (_, fragment) in ENDINGS.items():
+            assert recs[name]["status"] == "failed" and fragment in recs[name]["error"], recs[name]["error"]
+            assert f"{name} / {SPLIT[0]}" in report
