@@ -240,6 +240,15 @@ def test_set_values_are_toml_and_reach_the_method():
     assert cfg.params == {"dmp": {"n_basis": 30, "weights_fit": "lsq"}, "lstm": {"epochs": {"vel": 500}}}
 
 
+def test_quiet_keeps_the_warning_that_the_run_files_data_changed(data, tmp_path, caplog):
+    run_file = tmp_path / "run.toml"
+    run_file.write_text(f'splits = ["cup"]\ntune = false\nreference = false\n\n'
+                        f'[data]\nfile = "{Path(data).resolve()}"\nhash = "0000000000000000"\n\n[methods.knn]\n')
+    with caplog.at_level("WARNING"):  # main() sets the pourbench logger's own level
+        assert main(["run", "--config", str(run_file), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    assert "recorded dataset hash 0000000000000000" in caplog.text and "(the data changed)" in caplog.text
+
+
 def test_run_file_with_variants_is_run_saved_and_compared(data, tmp_path, capsys):
     run_file = tmp_path / "run.toml"
     run_file.write_text('splits = ["cup"]\ntune = false\n\n[methods.fpca-3]\nmethod = "fpca"\nn_components = 3\n\n'

@@ -157,8 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _configure_logging(quiet: bool) -> None:
     """Diagnostics go through :mod:`logging` as ``pourbench: ...`` lines on stderr; with
-    ``--quiet`` third-party warnings are silenced too, in this process and in the job
-    workers it starts (they inherit ``PYTHONWARNINGS``)."""
+    ``--quiet`` progress and third-party warnings are silenced, in this process and in the
+    job workers it starts (they inherit ``PYTHONWARNINGS``), but never pourbench's own
+    warnings: they are about the data or the results (a run file whose dataset changed)."""
     import logging
     import os
     import warnings
@@ -168,7 +169,7 @@ def _configure_logging(quiet: bool) -> None:
         handler = logging.StreamHandler()
         handler.setFormatter(logging.Formatter("pourbench: %(message)s"))
         logger.addHandler(handler)
-    logger.setLevel(logging.ERROR if quiet else logging.INFO)
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
     if quiet:
         warnings.simplefilter("ignore")
         os.environ["PYTHONWARNINGS"] = "ignore"
