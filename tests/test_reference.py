@@ -98,6 +98,21 @@ def test_the_reference_is_a_row_of_the_tables_and_never_ranked():
     assert REFERENCE not in text.split("## significance")[1]
 
 
+def test_a_cell_with_a_failed_seed_says_how_many_jobs_it_averages():
+    import dataclasses
+
+    recs = [_rec("a", "cup", s, 0.2 + 0.1 * s, [1.0, 2.0, 3.0]) for s in (0, 1)]
+    recs += [_rec("b", "cup", s, 0.4, [2.0, 3.0, 4.0]) for s in (0, 1, 2)]
+    failed = [dataclasses.replace(_rec("a", "cup", 2, 0.0, [1.0]), status="failed", metrics={}, per_trial={},
+                                  error="ValueError: boom")]
+    text = report_markdown(summary_frame(recs), failed, recs)
+    row = {line.split("|")[1].strip(): line for line in text.split("## w1_ratio")[1].split("##")[0].splitlines()
+           if line.startswith("| ")}
+    assert row["a"].endswith("(2 of 3 jobs) |") and "jobs)" not in row["b"]
+    assert "`(k of n jobs)`" in text and "a / cup / f / seed 2: ValueError: boom" in text
+    assert "jobs)" not in report_markdown(summary_frame(recs), [], recs)
+
+
 def test_a_run_scores_the_reference_like_a_method(bench_data, tmp_path):
     """Through the harness: the redo's rows are scored as a method's rollout (DTW to the
     original demonstrations, the outcome replayed), one job per seed, beside the methods."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable
 from os import PathLike
 from pathlib import Path
@@ -103,6 +104,14 @@ def _unavailable(records: list[JobRecord], metric: str) -> set:
     return {(r.method, r.split) for r in records if (r.metrics or {}).get(metric, 0) is None}
 
 
+def short_cells(records: list[JobRecord], failed: list[JobRecord]) -> dict:
+    """``(method, split) -> (finished, planned)`` for the cells with a failed job: their
+    values average fewer seeds (or folds) than the protocol asked for, and say so."""
+    done = Counter((r.method, r.split) for r in records)
+    lost = Counter((r.method, r.split) for r in failed)
+    return {cell: (done[cell], done[cell] + n) for cell, n in lost.items()}
+
+
 def judge_lines(records: list[JobRecord]) -> list[str]:
     """What judged the jobs' closed loops, and which metrics are not available and why."""
     lines = []
@@ -148,6 +157,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         lines += judge_lines(records or [])
         # no wall time here: a resumed run would overwrite it with its own, and the
         # report must depend on the results alone (the command prints the time)
+        short = short_cells(records or [], failed)
         lines += ["", "Cells: `value [low, high]`: the mean over the cell's seeds (and folds) and a 95 % interval "
                   "that resamples the seeds and the test trials together (2,000 resamples; the same trial draws "
                   "for every seed, method and metric of a split), the shifted percentile interval (the "
@@ -157,7 +167,9 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "how often it covers).  h2, the W1-ratio's, has no self-pairs: a generator that returns the "
                   f"demonstrations scores 0.  `{REFERENCE}`: each test trial demonstrated again by the lab (the "
                   "same subject, elements and amounts; fresh style and noise), scored as a method: the level no "
-                  "method can be asked to beat; a row of every table, never ranked or tested.",
+                  "method can be asked to beat; a row of every table, never ranked or tested."
+                  + ("  `(k of n jobs)`: a cell with failed jobs (listed at the end) averages the k that "
+                     "finished." if short else ""),
                   _legend(), ""]
         # the intervals and paired tests every section below uses, computed once
         intervals, tests = {}, {}
@@ -187,6 +199,8 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                         cells.append(f"{est:.3g} [{lo:.3g}, {hi:.3g}]")
                     else:
                         cells.append(_cell(v) if len(v) else "—")
+                    if len(v) and (m, sp) in short:
+                        cells[-1] += " ({} of {} jobs)".format(*short[m, sp])
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             lines.append("")
         lines += per_seed_tables(df, splits, records)
