@@ -303,3 +303,20 @@ def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, t
     stamps = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("jobs/*.json")}
     run_robustness([0, 1], tmp_path, **kw)  # resumes: no job is recomputed
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("jobs/*.json")} == stamps
+
+
+def test_data_without_the_default_element_hold_out_another_and_say_which(bench_dataset):
+    from pourbench.eval import report_markdown, runnable_folds, summary_frame
+    from tests.test_reference import _rec
+
+    ds = bench_dataset.subset(np.flatnonzero(bench_dataset.meta["cup"].astype(str).to_numpy() != "cup3"))
+    kept, notes = runnable_folds(ds, "cup", "default")
+    assert kept and kept[0] != ("cup3",)
+    assert any(f"holding out {kept[0][0]} instead" in n and "cup3" in n for n in notes), notes
+    assert runnable_folds(bench_dataset, "cup", "default")[1] == []  # the default fold: no note
+    # the report names a fold that is not the paper's, and says nothing for the default one
+    rec = _rec("a", "cup", 0, 0.2, [1.0, 2.0])
+    rec, other = (type(rec)(**{**vars(rec), "fold": [f]}) for f in ("cup3", "cup1"))
+    assert "Held out other elements than the default (cup: cup3): cup cup1." in report_markdown(
+        summary_frame([other]), [], [other])
+    assert "Held out other elements" not in report_markdown(summary_frame([rec]), [], [rec])

@@ -18,7 +18,7 @@ from os import PathLike
 from pathlib import Path
 
 from ... import __version__
-from ...data import PourDataError, PourDataset, default_fold, folds, split
+from ...data import DEFAULT_FOLDS, PourDataError, PourDataset, default_fold, folds, split
 from ...methods import get_method, get_method_class
 from ._judge import JUDGE_SEED
 from ._reference import REFERENCE, DemonstratedAgain, can_demonstrate_again, method_class
@@ -108,11 +108,15 @@ def runnable_folds(dataset: PourDataset, split_name: str, fold_mode) -> tuple[li
     fold whose test set would hold fewer than :data:`MIN_TEST_TRIALS` trials, or that
     leaves no training trial, is skipped.
     """
+    kept, notes = [], []
     if fold_mode == "default":
         candidates = [default_fold(split_name, dataset)]
+        if tuple(candidates[0]) != DEFAULT_FOLDS[split_name]:
+            notes.append(f"{split_name}: the data hold no trial of the default held-out element(s) "
+                         f"{'+'.join(DEFAULT_FOLDS[split_name])}; holding out {'+'.join(candidates[0])} instead "
+                         "(the first fold in sorted order)")
     else:
         candidates = folds(split_name, dataset)
-    kept, notes = [], []
     for fold in candidates:
         try:
             split(dataset, split_name, fold, min_test=MIN_TEST_TRIALS)

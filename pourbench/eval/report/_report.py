@@ -12,7 +12,7 @@ import pandas as pd
 from scipy import stats
 
 from ..._utils import atomic_write_text
-from ...data import SPLITS
+from ...data import DEFAULT_FOLDS, SPLITS
 from ..metrics import METRICS, report_metrics
 from ..records import REFERENCE, JobRecord, config_id, contenders, load_records
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
@@ -112,6 +112,19 @@ def short_cells(records: list[JobRecord], failed: list[JobRecord]) -> dict:
     return {cell: (done[cell], done[cell] + n) for cell, n in lost.items()}
 
 
+def other_folds_lines(records: list[JobRecord]) -> list[str]:
+    """A line naming the folds that hold out other elements than the paper's (data without
+    them, or a protocol of several folds), so that a table is never read as the default's."""
+    other = sorted({(r.split, r.fold_name) for r in records
+                    if r.split in DEFAULT_FOLDS and tuple(r.fold) != DEFAULT_FOLDS[r.split]},
+                   key=lambda k: (SPLITS.index(k[0]), k[1]))
+    if not other:
+        return []
+    return ["", "Held out other elements than the default (" + ", ".join(
+        f"{sp}: {'+'.join(DEFAULT_FOLDS[sp])}" for sp in dict.fromkeys(sp for sp, _ in other)) + "): "
+        + ", ".join(f"{sp} {fold}" for sp, fold in other) + "."]
+
+
 def judge_lines(records: list[JobRecord]) -> list[str]:
     """What judged the jobs' closed loops, and which metrics are not available and why."""
     lines = []
@@ -155,6 +168,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
                      f"environment {', '.join(sorted(set(df.env)))}")
         lines += judge_lines(records or [])
+        lines += other_folds_lines(records or [])
         # no wall time here: a resumed run would overwrite it with its own, and the
         # report must depend on the results alone (the command prints the time)
         short = short_cells(records or [], failed)
