@@ -218,7 +218,8 @@ def add_eval_commands(sub) -> None:
                    help="write where the time went (OUT/time_breakdown.md) and a cProfile of the parent "
                         "(OUT/profile.txt)")
     r.add_argument("--figures", metavar="DIR", help="also draw the figures into DIR (the committed ones: paper_figs)")
-    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bars or third-party warnings (pourbench's own warnings stay)")
     r.set_defaults(func=_cmd_run)
     f = sub.add_parser("figures", help="draw the figures of a results directory")
     f.add_argument("results", help="a results directory (the --out of a run)")
