@@ -134,8 +134,8 @@ class PhaseBCPolicy(TrajectoryGenerator):
     row_step : int
         Train on every ``row_step``-th step of each demonstration (each copy from its own
         random first step): rows 1/60 s apart are near copies.  4 (0.6.0: 2) was chosen on
-        the development draw (lab 1, docs/results.md): a third of the fitting time, the
-        W1-ratio within the seeds' spread of every second step's.
+        the development draw (lab 1, docs/results.md) for its cost: a third to a half of
+        the fitting time, at a mean W1-ratio of 0.164 there against every second step's 0.142.
     progress_input : {"fraction", "average", "raw"}
         What the networks read as progress: ``q`` and ``dq/dt`` from the sensed force
         (``"fraction"``), their training-average profile over the time since the tilt
