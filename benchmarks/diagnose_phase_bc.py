@@ -130,8 +130,7 @@ def _fmt(v) -> str:
     return "-" if v is None else f"{v[0]:.3g} [{v[1]:.3g}, {v[2]:.3g}]"
 
 
-def draw_markdown(name: str, lab_seed, records, tests) -> list[str]:
-    c = cells(records)
+def draw_markdown(name: str, lab_seed, c: dict, tests) -> list[str]:
     lines = [f"## Lab draw {lab_seed} (`{name}`)", "",
              "Median |pour error| % and W1-ratio: mean over 3 seeds, 95 % interval (seeds and test trials "
              "resampled together); stopped: share of test rollouts.", "",
@@ -180,11 +179,12 @@ def main(argv=None):
             lines.append(f"{len(failed)} failed jobs in {run}: " + ", ".join(f"{r.method} {r.split} s{r.seed}"
                                                                             for r in failed))
         tests = control_tests(records)
-        lines += draw_markdown(run.name, lab_seed, records, tests)
+        c = cells(records)
+        lines += draw_markdown(run.name, lab_seed, c, tests)
         targets = target_rows(every)
         lines += targets_markdown(targets)
         summary.append({"run": str(run), "lab_seed": lab_seed, "tests": tests, "targets": targets,
-                        "cells": {f"{m}|{sp}": v for (m, sp), v in cells(records).items()}})
+                        "cells": {f"{m}|{sp}": v for (m, sp), v in c.items()}})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name, text in (("controls.json", json.dumps(summary, indent=1)), ("controls.md", "\n".join(lines))):

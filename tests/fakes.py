@@ -1,4 +1,5 @@
-"""Deliberately faulty methods for the harness tests, registered as built-ins by the tests."""
+"""Deliberately faulty methods for the harness tests, registered as built-ins by the tests,
+and a minimal finished job record for the report's tests."""
 
 import numpy as np
 
@@ -151,3 +152,15 @@ def harness_run(data, out, **kw):
     kw.setdefault("splits", SPLITS3)
     kw.setdefault("tune", False)
     return run_config(data=data, out_dir=out, progress=False, **kw)
+
+
+def fake_record(method, split, seed, w1, pour, fold=("f",)):
+    """A finished record with a W1-ratio and per-trial pour errors ``pour`` (every per-trial
+    metric takes these values), for report tests that need no run."""
+    from pourbench.eval import METRICS, JobRecord
+
+    per_trial = {m.name: list(pour) for m in METRICS.values() if m.level == "trial"}
+    return JobRecord(key=f"{method}{split}{seed}", status="ok", method=method, split=split, fold=list(fold),
+                     seed=seed, env="physics", preset="default", dataset_hash="h", version="x",
+                     metrics={"w1_ratio": w1, "pour_error_pct": float(np.median(pour))},
+                     per_trial={"trial_id": [f"t{i}" for i in range(len(pour))], **per_trial})

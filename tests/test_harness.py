@@ -307,7 +307,7 @@ def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, t
 
 def test_data_without_the_default_element_hold_out_another_and_say_which(bench_dataset):
     from pourbench.eval import report_markdown, runnable_folds, summary_frame
-    from tests.test_reference import _rec
+    from tests.fakes import fake_record
 
     ds = bench_dataset.subset(np.flatnonzero(bench_dataset.meta["cup"].astype(str).to_numpy() != "cup3"))
     kept, notes = runnable_folds(ds, "cup", "default")
@@ -315,8 +315,7 @@ def test_data_without_the_default_element_hold_out_another_and_say_which(bench_d
     assert any(f"holding out {kept[0][0]} instead" in n and "cup3" in n for n in notes), notes
     assert runnable_folds(bench_dataset, "cup", "default")[1] == []  # the default fold: no note
     # the report names a fold that is not the paper's, and says nothing for the default one
-    rec = _rec("a", "cup", 0, 0.2, [1.0, 2.0])
-    rec, other = (type(rec)(**{**vars(rec), "fold": [f]}) for f in ("cup3", "cup1"))
+    rec, other = (fake_record("a", "cup", 0, 0.2, [1.0, 2.0], fold=(f,)) for f in ("cup3", "cup1"))
     assert "Held out other elements than the default (cup: cup3): cup cup1." in report_markdown(
         summary_frame([other]), [], [other])
     assert "Held out other elements" not in report_markdown(summary_frame([rec]), [], [rec])

@@ -4,9 +4,10 @@ never ranked), and the run's horizon is the protocol's constant."""
 import numpy as np
 import pytest
 
-from pourbench.eval import (HORIZON_S, REFERENCE, JobRecord, build_config, horizon_steps, plan_jobs, rank_test,
+from pourbench.eval import (HORIZON_S, REFERENCE, build_config, horizon_steps, plan_jobs, rank_test,
                             report_markdown, summary_frame)
 from pourbench.lab import demonstrate_again
+from tests.fakes import fake_record
 
 
 @pytest.fixture(scope="module")
@@ -73,22 +74,11 @@ def test_the_horizon_is_the_protocols_constant(small_dataset, tmp_path):
         build_config(run_file=tmp_path / "bad.toml")
 
 
-def _rec(method, split, seed, w1, pour):
-    from pourbench.eval import METRICS
-
-    n = len(pour)
-    per_trial = {m.name: list(pour) for m in METRICS.values() if m.level == "trial"}
-    return JobRecord(key=f"{method}{split}{seed}", status="ok", method=method, split=split, fold=["f"], seed=seed,
-                     env="physics", preset="default", dataset_hash="h", version="x",
-                     metrics={"w1_ratio": w1, "pour_error_pct": float(np.median(pour))},
-                     per_trial={"trial_id": [f"t{i}" for i in range(n)], **per_trial})
-
-
 def test_the_reference_is_a_row_of_the_tables_and_never_ranked():
     recs = []
     for sp in ("cup", "material"):
-        recs += [_rec("a", sp, 0, 0.2, [1.0, 2.0, 3.0]), _rec("b", sp, 0, 0.4, [2.0, 3.0, 4.0]),
-                 _rec(REFERENCE, sp, 0, 0.05, [0.5, 0.6, 0.7])]
+        recs += [fake_record("a", sp, 0, 0.2, [1.0, 2.0, 3.0]), fake_record("b", sp, 0, 0.4, [2.0, 3.0, 4.0]),
+                 fake_record(REFERENCE, sp, 0, 0.05, [0.5, 0.6, 0.7])]
     res = rank_test(recs, "w1_ratio")
     assert res["methods"] == ["a", "b"]
     text = report_markdown(summary_frame(recs), [], recs)
@@ -101,9 +91,9 @@ def test_the_reference_is_a_row_of_the_tables_and_never_ranked():
 def test_a_cell_with_a_failed_seed_says_how_many_jobs_it_averages():
     import dataclasses
 
-    recs = [_rec("a", "cup", s, 0.2 + 0.1 * s, [1.0, 2.0, 3.0]) for s in (0, 1)]
-    recs += [_rec("b", "cup", s, 0.4, [2.0, 3.0, 4.0]) for s in (0, 1, 2)]
-    failed = [dataclasses.replace(_rec("a", "cup", 2, 0.0, [1.0]), status="failed", metrics={}, per_trial={},
+    recs = [fake_record("a", "cup", s, 0.2 + 0.1 * s, [1.0, 2.0, 3.0]) for s in (0, 1)]
+    recs += [fake_record("b", "cup", s, 0.4, [2.0, 3.0, 4.0]) for s in (0, 1, 2)]
+    failed = [dataclasses.replace(fake_record("a", "cup", 2, 0.0, [1.0]), status="failed", metrics={}, per_trial={},
                                   error="ValueError: boom")]
     text = report_markdown(summary_frame(recs), failed, recs)
     row = {line.split("|")[1].strip(): line for line in text.split("## w1_ratio")[1].split("##")[0].splitlines()

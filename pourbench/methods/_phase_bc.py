@@ -266,6 +266,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
                     "average_progress_": onset_q.mean(0), "force_center_": float(train.context[:, 0].mean()),
                     "force_scale_": float(np.maximum(train.context[:, 0] - train.context[:, 2], 1e-6).mean())}
         average = progress["average_progress_"]
+        average_flow = flow_rate(average, flow_steps, dt)
         X, V, W, S, copy_err = [], [], [], [], []
         rests, holds, forward_s, peaks = [], [], [], []
         for i, (t0, peak, settle) in demos:
@@ -275,7 +276,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
             t = np.arange(t0, settle)
             if self.progress_input == "average":
                 since = np.minimum(t - t0, average.size - 1)
-                q, flow = average[since], flow_rate(average, flow_steps, dt)[since]
+                q, flow = average[since], average_flow[since]
             else:
                 signal = self._signal(smoothed[i], z, progress)
                 q, flow = signal[t], flow_rate(signal, flow_steps, dt)[t]
