@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -88,6 +89,17 @@ def atomic_dir(path: str | os.PathLike):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+#: what :func:`atomic_path` names its temporary files: ``.<name>.<mkstemp's 8 characters><suffix>``
+_TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.[A-Za-z0-9]+$")
+
+
+def is_leftover_temporary(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a temporary file :func:`atomic_path` left behind (its process was
+    killed mid-write): the only files a run removes that it did not write under their own
+    name (a user's ``.gitkeep`` is not one)."""
+    return bool(_TEMPORARY.match(Path(path).name))
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:

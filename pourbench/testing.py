@@ -36,6 +36,7 @@ from .data import PourDataset
 from .lab import simulate_lab
 from .methods import TAG_DEFAULTS, Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
 from .sim import Environment, PhysicsEnv
+from .units import PHYSICAL_LIMIT_DEG
 
 __all__ = [
     "CHECKS", "check_generator", "parametrize_with_checks", "conformance_dataset",
@@ -279,11 +280,16 @@ def check_reset_leaves_inputs_alone(generator: TrajectoryGenerator, dataset: Pou
 
 
 def check_rollouts_finite_and_stop(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> dict:
-    """Rollouts in the physics are finite and the method's own stop fires for at least one."""
+    """Rollouts in the physics stay physically possible (finite, ``|theta|`` within
+    :data:`~pourbench.units.PHYSICAL_LIMIT_DEG`) and the method's own stop fires for
+    at least one."""
     name = _name(generator)
     sub, t_max = _batch(dataset)
     r = _reference_rollout(generator, dataset)
     assert np.isfinite(r.theta).all(), f"{name}: rollout produced non-finite angles"
+    beyond = float(np.abs(r.theta).max())
+    assert beyond <= PHYSICAL_LIMIT_DEG, \
+        f"{name}: a rollout reached |theta| = {beyond:.3g} deg, beyond the physically possible {PHYSICAL_LIMIT_DEG:g}"
     stopped = int(r.stopped.sum())
     assert stopped >= 1, f"{name}: none of {len(sub)} rollouts stopped on its own within {t_max} steps"
     return {"stopped": stopped, "n": len(sub), "mean_length": float(r.lengths.mean())}
@@ -394,6 +400,9 @@ def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset 
             out = check(generator, dataset)
         except AssertionError as exc:
             failures.append(f"{check.__name__}: {exc}")
+            continue
+        except (Exception, SystemExit) as exc:  # what the harness would record as the job's failure
+            failures.append(f"{check.__name__}: raised {type(exc).__name__}: {exc}")
             continue
         if isinstance(out, dict):
             measured.update(out)

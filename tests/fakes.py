@@ -88,6 +88,44 @@ class ExitsInFit(_Fake):
         sys.exit(0)
 
 
+class StringStop(_Fake):
+    """Stop flags of strings: "False" would be cast to True."""
+
+    name = "stringstop"
+
+    def _step(self):
+        return np.full(self.n, 0.1), np.full(self.n, "False")
+
+
+class HugeOmega(_Fake):
+    """1e9 deg a step: finite numbers, no physically possible pour (theta reaches 1e10 deg)."""
+
+    name = "hugeomega"
+
+    def _step(self):
+        return np.full(self.n, 1e9), np.zeros(self.n, bool)
+
+
+class InterruptsInFit(_Fake):
+    """Raises KeyboardInterrupt itself: no Ctrl-C reached the process."""
+
+    name = "interruptsinfit"
+
+    def fit(self, train, seed=0):
+        raise KeyboardInterrupt
+
+
+class HangsInFit(_Fake):
+    """Never returns from ``fit`` (until the job's timeout)."""
+
+    name = "hangsinfit"
+
+    def fit(self, train, seed=0):
+        import time
+
+        time.sleep(3600)
+
+
 class Spy(_Fake):
     """Keeps what ``fit`` and ``reset`` were given, to check what a method can see."""
 
@@ -116,7 +154,8 @@ def register(monkeypatch, *names):
 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
     classes = {c.name: c.__name__ for c in (WrongShape, Diverges, NeverStops, RaisesInFit, ExitsInFit, FloatStop,
-                                            ComplexOmega, EmptyPlan, Spy)}
+                                            ComplexOmega, EmptyPlan, Spy, StringStop, HugeOmega, InterruptsInFit,
+                                            HangsInFit)}
     for name in names:
         monkeypatch.setitem(methods.BUILTINS, name, f"tests.fakes:{classes[name]}")
 

@@ -11,8 +11,10 @@ import pandas as pd
 import pytest
 
 from pourbench.cli import main
-from pourbench.data import (DEFAULT_LIMITS, DataLimits, PourDataError, PourDataset, check_limits, fill_identities,
-                            load, parse_limit_items, read_raw_dir, save, write_csv_dir, write_raw_dir)
+from pourbench.data import (DEFAULT_LIMITS, HELD_TAIL_STEPS, MIN_TRAIN_TRIALS, SPLITS, DataLimits, PourDataError,
+                            PourDataset, check_limits, data_notes, default_fold, fill_identities, load,
+                            parse_limit_items, read_raw_dir, save, split, training_notes, write_csv_dir,
+                            write_raw_dir)
 from pourbench.eval.card import outlier_stats
 from pourbench.lab import simulate_lab
 
@@ -120,6 +122,35 @@ def _swap_t(path, row):
     _cell(path, row + 1, "t", a)
 
 
+def _count_zero_padding(path):
+    """Set every trial's length to T_max, as if zero padding were data; returns the first
+    shortened trial's id and true length."""
+    lengths = np.load(path)["lengths"]
+    i = int(np.flatnonzero(lengths < lengths.max())[0])
+    _npz(path, lengths=np.full_like(lengths, lengths.max()))
+    return {"trial": f"T{i:04d}", "n": int(lengths[i])}
+
+
+def _static_features_through_padding(path):
+    """Copy each trial's static features over its zero padding: the .npy reader then takes
+    every trial to be T_max long."""
+    arr = np.load(path)
+    lengths = np.any(arr[:, :, 2:] != 0, axis=2).sum(axis=1)
+    i = int(np.flatnonzero(lengths < arr.shape[1])[0])
+    arr[:, :, 2:] = arr[:, :1, 2:]
+    np.save(path, arr)
+    return {"trial": f"trial_{i:04d}", "n": int(lengths[i])}
+
+
+def _append_zero_rows(path, k=3):
+    """Append ``k`` rows with theta and force 0 (the static features as before); returns
+    the trial's true length."""
+    lines = path.read_text().splitlines()
+    last = lines[-1].split(",")
+    path.write_text("\n".join(lines + [",".join(["0", "0"] + last[2:])] * k) + "\n")
+    return {"n": len(lines) - 1}
+
+
 R = "raw"
 # kind, corruption of the copied source, fragments the message must hold, through the CLI too
 CASES = [
@@ -216,6 +247,29 @@ CASES = [
     pytest.param("csv", lambda d: _edit_row(d / "trials.csv", 3, lambda s: s.rstrip("\n") + ",x,y\n"),
                  ["trials.csv", f"trial {TRIAL}", "row 3:", "fields where the header has"], False,
                  id="csv-trials-too-many-fields"),
+    # what no recording looks like
+    pytest.param("npz", lambda p: _npz(p, lengths=_put(1, 2)),
+                 ["npz.npz", "trial T0001", "field 'lengths'",
+                  "2 steps (0.0333 s) is outside the limit length_steps = [10, inf] steps",
+                  "if your rig really records such values, widen it (--limit length_steps=LO,HI)"], True,
+                 id="npz-trial-of-2-steps"),
+    pytest.param("npz", _count_zero_padding,
+                 ["npz.npz", "trial {trial}", "field 'lengths'", "the samples past its first {n} ",
+                  "are 0 in both theta and force, the padding's value: padding counted as data, so its length must be "
+                  "{n}"], True, id="npz-lengths-count-zero-padding"),
+    pytest.param("npz", lambda p: _npz(p, theta=_put(1, 0.0), force=_put(1, 0.0)),
+                 ["npz.npz", "trial T0001", "field 'lengths'", "samples are 0 in both theta and force", "no recording"],
+                 False, id="npz-trial-all-zero"),
+    pytest.param("npz", lambda p: _npz(p, lengths=_put(2, 10_000)),
+                 ["npz.npz", "trial T0002", "field 'length'", "length 10000 exceeds the array's"], False,
+                 id="npz-length-past-t-max"),
+    pytest.param("npy", _static_features_through_padding,
+                 ["npy.npy", "trial {trial}", "field 'lengths'", "padding counted as data, so its length must be {n}",
+                  "an .npy trial ends where its static features end: set them to 0 from step {n}"], False,
+                 id="npy-static-features-through-padding"),
+    pytest.param("csv", lambda d: _append_zero_rows(d / "T0002.csv"),
+                 ["csv", "trial T0002", "field 'lengths'", "so its length must be {n} (drop the file's trailing rows"],
+                 False, id="csv-trailing-zero-rows"),
 ]
 
 
@@ -305,6 +359,22 @@ def test_limits_from_a_mapping_and_from_command_line_items():
     assert "'theta'" in str(err.value) and all(name in str(err.value) for name in DataLimits.names())
 
 
+def test_a_wider_length_limit_admits_a_short_trial(sources, tmp_path):
+    path = _copy(sources, "npz", tmp_path)
+    _npz(path, lengths=_put(1, 3))
+    with pytest.raises(PourDataError, match=r"trial T0001, field 'lengths': 3 steps .* length_steps = \[10, inf\]"):
+        load(path)
+    ds = load(path, limits=parse_limit_items(["length_steps=2,inf"]))
+    assert ds.lengths[1] == 3 and len(ds) == len(sources[0])
+    assert load(path, limits=DataLimits(length_steps=(3, float("inf")))).lengths[1] == 3
+    with pytest.raises(PourDataError, match="length_steps"):
+        load(path, limits=DataLimits.from_mapping({"length_steps": (4, float("inf"))}))
+    with pytest.raises(PourDataError, match="length_steps"):
+        check_limits(ds)
+    # the recorded samples past the shortened length are still there: a note, not an error
+    assert "trial T0001: theta varies past its length 3, which padding never does" in " ".join(data_notes(ds))
+
+
 @pytest.mark.parametrize("item", ["theta_deg", "theta_deg=1", "theta_deg=a,b", "theta_deg=1,2,3", "theta_deg=5,1",
                                   "theta_deg=nan,1", "thet=1,2"])
 def test_bad_limit_items_are_refused(item):
@@ -378,3 +448,61 @@ def test_outliers_name_the_odd_trial_and_field():
     # an edge is relative to the limits the data was loaded with
     wide = DataLimits.from_mapping({"theta_deg": (-90, 270)})
     assert ("P012", "theta") not in {(d["trial"], d["field"]) for d in outlier_stats(odd, wide)["items"]}
+
+
+# -- notes: what the data cannot tell the methods --------------------------------------------
+
+def test_the_lab_draw_loads_and_gets_no_notes(default_dataset, tmp_path):
+    ds = default_dataset
+    assert ds.lengths.min() >= DEFAULT_LIMITS.length_steps[0]
+    assert load(save(ds, tmp_path / "lab.npz")).content_hash() == ds.content_hash()
+    assert data_notes(ds) == []
+    for name in SPLITS:
+        fold = default_fold(name, ds)
+        assert training_notes(split(ds, name, fold)[0], name, fold) == []
+
+
+def test_a_constant_context_column_is_noted():
+    theta, force, lengths, context, meta = _pours()
+    assert data_notes(PourDataset(theta, force, lengths, context, meta)) == []
+    context = context.copy()
+    context[:, 7] = 1.0  # one material only
+    assert data_notes(PourDataset(theta, force, lengths, context, meta)) == [
+        "context column 'rho' is constant (1) over all 40 trials: methods cannot learn its effect"]
+
+
+def test_a_pour_ending_at_0_deg_is_no_padding(tmp_path):
+    theta, force, lengths, context, meta = _pours()
+    theta[np.arange(len(lengths)), lengths - 1] = 0.0  # upright again, exactly
+    ds = load(save(PourDataset(theta, force, lengths, context, meta), tmp_path / "d.npz"))
+    assert data_notes(ds) == []
+
+
+def test_last_value_padding_counted_as_data_is_noted():
+    theta, force, lengths, context, meta = _pours()
+    ds = PourDataset(theta, force, lengths, context, meta)
+    t_max = ds.t_max
+    full = PourDataset(ds.padded("theta", "last"), ds.padded("force", "last"), np.full(len(ds), t_max), context, meta)
+    notes = data_notes(full)
+    i = int(np.flatnonzero(lengths < t_max)[0])
+    assert notes[0] == (f"all 40 trials are {t_max} steps long: a lab's pours differ in duration; if the trials are "
+                        "padded to one length, lengths counts the padding")
+    assert notes[1].startswith(f"trial P{i:03d}: its last {t_max - lengths[i]} of {t_max} samples repeat its sample "
+                               f"at step {lengths[i] - 1} exactly in both theta and force")
+    held = np.sum(t_max - lengths >= HELD_TAIL_STEPS)  # a shorter run of repeats is no note
+    assert f"its length is {lengths[i]}; likewise {held - 1} more trials (P" in notes[1]
+    assert len(notes) == 2
+
+
+def test_few_training_trials_are_noted():
+    ds = PourDataset(*_pours())
+    train, _ = split(ds, "cup", ("cup1",))
+    assert len(train) >= MIN_TRAIN_TRIALS == 20
+    assert training_notes(train, "cup", ("cup1",)) == []
+    few = train.subset(np.arange(12))
+    assert training_notes(few, "cup", ("cup1",)) == [
+        "cup fold cup1 trains on 12 trials, fewer than 20: its scores say more about the few trials than about the "
+        "methods"]
+    assert training_notes(few, "cup+material", ("cup1", "mat2"), min_train=13)[0].startswith(
+        "cup+material fold cup1+mat2 trains on 12 trials, fewer than 13")
+    assert training_notes(few, "cup", ("cup1",), min_train=12) == []

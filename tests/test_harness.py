@@ -319,3 +319,25 @@ def test_data_without_the_default_element_hold_out_another_and_say_which(bench_d
     assert "Held out other elements than the default (cup: cup3): cup cup1." in report_markdown(
         summary_frame([other]), [], [other])
     assert "Held out other elements" not in report_markdown(summary_frame([rec]), [], [rec])
+
+
+def test_the_progress_bar_names_the_jobs_running_now(tmp_path):
+    import time
+
+    from pourbench.eval.harness import running_jobs_bar
+
+    locks = tmp_path / "locks"
+    locks.mkdir()
+    (locks / "lstm__cup__cup3__s1__0123456789abcdef.running").write_text("1")
+    (locks / "dmp__material__beans__s0__0123456789abcdef.running").write_text("1")
+    with running_jobs_bar(tmp_path, 3, True, poll_s=0.02) as bar:
+        deadline = time.monotonic() + 5
+        while not bar.postfix and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert bar.postfix == "running: dmp material s0, lstm cup s1"
+        for marker in locks.glob("*.running"):
+            marker.unlink()  # the jobs finished
+        deadline = time.monotonic() + 5
+        while bar.postfix and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not bar.postfix

@@ -111,3 +111,24 @@ def test_stop_label_covers_the_final_rest():
     lab = stop_labels(theta, np.array([11, 6]), 2)
     np.testing.assert_array_equal(lab[0], [0] * 8 + [1] * 3 + [0])
     np.testing.assert_array_equal(lab[1], [0] * 4 + [1] * 2 + [0] * 6)
+
+
+@pytest.mark.parametrize("fake, fragment", [
+    ("Diverges", "check_rollouts_finite_and_stop: raised RolloutError: diverges.step returned non-finite omega"),
+    ("FloatStop", "check_step_shapes: floatstop: step must return bool stop"),
+    ("StringStop", "check_step_shapes: stringstop: step must return bool stop"),
+    ("ComplexOmega", "check_step_shapes: complexomega: step must return float omega"),
+    ("EmptyPlan", "check_step_shapes: raised ValueError: emptyplan.plan returned 6 plans for 6 contexts"),
+    ("HugeOmega", "check_rollouts_finite_and_stop: hugeomega: a rollout reached |theta| = 9.86e+11 deg, beyond the "
+                  "physically possible 360"),
+    ("ExitsInFit", "check_fit_returns_self: raised SystemExit: 0"),
+])
+def test_check_generator_fails_each_misbehaving_class(fake, fragment):
+    """What the harness records as a failed job or an invalid trial, the conformance checks
+    fail (a check that raises is listed as a failure, never stops the others)."""
+    from pourbench.testing import check_generator
+    from tests import fakes
+
+    with pytest.raises(AssertionError) as err:
+        check_generator(getattr(fakes, fake)())
+    assert fragment in str(err.value), str(err.value)

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from pourbench.eval import SCHEMA_VERSION, JobRecord, load_records, read_job, write_job
+from pourbench.eval import SCHEMA_VERSION, JobRecord, NewerRecordError, load_records, read_job, write_job
 
 
 def _record(**kw):
@@ -43,6 +43,19 @@ def test_bad_files_are_refused_naming_the_file(tmp_path, change, message):
     with pytest.raises(ValueError, match=message) as err:
         read_job(p)
     assert str(p) in str(err.value)
+
+
+def test_a_newer_schema_is_refused_as_newer_not_corrupt(tmp_path):
+    d = json.loads(_record().to_json())
+    p = tmp_path / "x__abc123.json"
+    p.write_text(json.dumps({**d, "schema": SCHEMA_VERSION + 1}))
+    with pytest.raises(NewerRecordError, match="upgrade pourbench") as err:
+        read_job(p)
+    assert err.value.schema == SCHEMA_VERSION + 1 and isinstance(err.value, ValueError)
+    p.write_text(json.dumps({**d, "schema": "two"}))  # not a schema at all: corrupt
+    with pytest.raises(ValueError, match="corrupt result file .*schema 'two' is not a whole number") as err:
+        read_job(p)
+    assert not isinstance(err.value, NewerRecordError)
 
 
 def test_load_records_sorts_ok_from_failed_and_skips_corrupt(tmp_path):

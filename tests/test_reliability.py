@@ -6,7 +6,6 @@ import pandas as pd
 import pytest
 
 from pourbench.data import save
-from pourbench.eval import read_job
 from tests.fakes import run_config
 
 SPLIT = ["cup+container+material"]
@@ -17,40 +16,83 @@ def data(bench_dataset, tmp_path_factory):
     return save(bench_dataset, tmp_path_factory.mktemp("d") / "d.npz")
 
 
-@pytest.fixture
-def fake_methods(monkeypatch):
+def _short_trial(ds):
+    ds.lengths[1] = 2
+
+
+def _lengths_count_padding(ds):
+    ds.lengths[:] = ds.theta.shape[1]
+
+
+def _one_material(ds):
+    ds.context[:, 7] = 1.0
+
+
+#: every way a method or a dataset can misbehave, and what the run must make of it: one line
+#: a case.  (method, an edit of the data, run options, exit code, the method's record status,
+#: then: a fragment of its error; or the metric values of an ok record ("invalid": how many of
+#: its test trials are); or, without a record, a fragment of the command's stderr)
+CASES = [
+    ("diverges", None, {}, 1, "failed", "non-finite omega"),
+    ("raisesinfit", None, {}, 1, "failed", "RuntimeError: plugin exploded inside fit"),
+    ("exitsinfit", None, {}, 1, "failed", "SystemExit: the method called sys.exit(0)"),
+    ("interruptsinfit", None, {}, 1, "failed", "MethodInterrupt: the method raised KeyboardInterrupt"),
+    ("hangsinfit", None, {"--job-timeout": "1"}, 1, "failed", "JobTimeout: the job ran past --job-timeout 1 s"),
+    ("floatstop", None, {}, 1, "failed", "returned stop of dtype float64 at step 0; expected booleans"),
+    ("stringstop", None, {}, 1, "failed", "returned stop of dtype <U5 at step 0; expected booleans"),
+    ("complexomega", None, {}, 1, "failed", "returned omega of dtype complex128 at step 0; expected real numbers"),
+    ("emptyplan", None, {}, 1, "failed", "plan returned 8 plans for 8 contexts, empty for trial(s) [0, 1, 2, 3, 4]"),
+    # cut at T_max and recorded as such
+    ("neverstops", None, {}, 0, "ok", {"stopped": 0.0, "cut": 1.0, "invalid": 0}),
+    # beyond the physically possible: every trial invalid, scored as a failed pour (nothing poured)
+    ("hugeomega", None, {}, 0, "ok", {"invalid": 8, "success": 0.0, "pour_error_pct": 100.0}),
+    # data that no lab records: refused before any job, or noted
+    ("neverstops", _short_trial, {}, 2, None, "trial T0001, field 'lengths': 2 steps (0.0333 s) is outside"),
+    ("neverstops", _lengths_count_padding, {}, 2, None, "padding counted as data, so its length must be"),
+    ("neverstops", _one_material, {}, 0, "ok", "context column 'rho' is constant (1) over all 360 trials"),
+]
+
+
+@pytest.mark.parametrize("method, edit, options, exit_code, status, expected", CASES,
+                         ids=[c[0] + (f"-{c[1].__name__.strip('_')}" if c[1] else "") for c in CASES])
+def test_a_misbehaving_method_or_dataset_has_its_documented_outcome(bench_dataset, data, tmp_path, monkeypatch, capsys,
+                                                                    method, edit, options, exit_code, status,
+                                                                    expected):
+    """Through the command line, beside a healthy method: the exit code, the culprit's
+    record and its cause; the healthy job recorded and the report written whatever the
+    culprit did (and nothing written for data refused)."""
+    import copy
+    import json
+
+    from pourbench.cli import main
     from tests.fakes import register
 
-    register(monkeypatch, "diverges", "neverstops", "raisesinfit", "exitsinfit", "floatstop", "complexomega",
-             "emptyplan")
-
-
-def test_faulty_methods_are_isolated(data, tmp_path, fake_methods):
-    rep = run_config(methods=["diverges", "neverstops", "raisesinfit", "exitsinfit", "mean"], splits=SPLIT,
-                     data=data, out_dir=tmp_path, progress=False, tune=False)
-    failed = {read_job(f["path"]).method: f["error"] for f in rep.failed}
-    assert set(failed) == {"diverges", "raisesinfit", "exitsinfit"}
-    assert "non-finite" in failed["diverges"]
-    assert "plugin exploded inside fit" in failed["raisesinfit"]
-    # a method that calls sys.exit ends its job, not the run: a failed record that says so
-    assert "the method called sys.exit(0)" in failed["exitsinfit"] and not rep.ok
-    df = pd.read_csv(tmp_path / "summary.csv")
-    never = df[(df.method == "neverstops")].set_index("metric").value
-    assert never["stopped"] == 0.0 and never["cut"] == 1.0  # cut at T_max and recorded as such
-    assert set(df.method) == {"neverstops", "mean"} and (df.method == "mean").sum() == 14
-
-
-@pytest.mark.parametrize("method, fragment", [
-    ("floatstop", "returned stop of dtype float64 at step 0; expected booleans"),
-    ("complexomega", "returned omega of dtype complex128 at step 0; expected real numbers"),
-    ("emptyplan", "emptyplan.plan returned 8 plans for 8 contexts, empty for trial(s) [0, 1, 2, 3, 4]"),
-])
-def test_a_rollout_is_checked_like_an_input(data, tmp_path, fake_methods, method, fragment):
-    """Nothing a method returns is cast into a valid-looking rollout: a failed record that
-    names the method and what it returned."""
-    rep = run_config(methods=[method], splits=SPLIT, data=data, out_dir=tmp_path, progress=False, tune=False)
-    assert not rep.ok and [read_job(f["path"]).method for f in rep.failed] == [method]
-    assert fragment in rep.failed[0]["error"]
+    register(monkeypatch, method)
+    if edit is not None:
+        ds = copy.deepcopy(bench_dataset)
+        edit(ds)
+        data = save(ds, tmp_path / "edited.npz")
+    out = tmp_path / "r"
+    argv = ["run", "--methods", f"mean,{method}", "--splits", SPLIT[0], "--data", str(data), "--out", str(out),
+            "--jobs", "1", "--no-tune", "--no-reference", "--quiet", *[x for kv in options.items() for x in kv]]
+    assert main(argv) == exit_code
+    if status is None:
+        assert expected in capsys.readouterr().err and not out.exists()
+        return
+    recs = {r["method"]: r for r in (json.loads(p.read_text()) for p in (out / "jobs").glob("*.json"))}
+    assert recs["mean"]["status"] == "ok" and recs[method]["status"] == status
+    assert (out / "summary.csv").exists()
+    report = (out / "report.md").read_text()
+    if isinstance(expected, str) and status == "ok":  # a note on the data
+        assert expected in capsys.readouterr().err
+    elif status == "failed":
+        assert expected in recs[method]["error"], recs[method]["error"]
+        assert f"{method} / {SPLIT[0]}" in report
+    else:
+        got = {**recs[method]["metrics"], "invalid": len(recs[method]["extra"]["invalid_trials"])}
+        assert {k: got[k] for k in expected} == expected
+        # a method with invalid trials is marked where it is ranked (every table of the report)
+        assert (report.count(f"| {method} [invalid trials] |") >= 4) == bool(got["invalid"]), report
 
 
 def test_same_seed_same_summary(data, tmp_path):
@@ -124,7 +166,9 @@ ENDINGS = {  # plugin name -> (its fit's body, the cause its failed record must 
 def test_plugins_that_end_their_worker_fail_alone_and_the_run_finishes(data, tmp_path):
     """With two workers, one plugin that kills its worker and one that calls sys.exit in the
     same run: each culprit gets a failed record naming its cause, the jobs beside them are
-    recorded, the run exits 1 with its report, and a resume finishes the same way."""
+    recorded, the run exits 1 with its report; a resume with ``--jobs 1`` (the culprits'
+    jobs computed again, each in a worker of its own: they are not built in) finishes the
+    same way."""
     import json
     import os
     import subprocess
@@ -134,10 +178,9 @@ def test_plugins_that_end_their_worker_fail_alone_and_the_run_finishes(data, tmp
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, sites), os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods",
-           "mean,knn," + ",".join(ENDINGS), "--splits", SPLIT[0], "--data", str(data), "--out", str(out),
-           "--jobs", "2", "--quiet"]
-    for _ in range(2):  # the run, then a resume
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+           "mean,knn," + ",".join(ENDINGS), "--splits", SPLIT[0], "--data", str(data), "--out", str(out), "--quiet"]
+    for jobs in ("2", "1"):  # the run, then a resume
+        proc = subprocess.run([*cmd, "--jobs", jobs], env=env, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 1, proc.stderr[-2000:]
         recs = {r["method"]: r for r in (json.loads(p.read_text()) for p in (out / "jobs").glob("*.json"))}
         assert recs["mean"]["status"] == recs["knn"]["status"] == "ok"

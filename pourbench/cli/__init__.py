@@ -179,12 +179,14 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         _configure_logging(bool(getattr(args, "quiet", False)))
+        from .._manifest import ForeignFileError, overwriting
         from ..data import PourDataError
         from ..eval import UsageError
 
         try:
-            return int(args.func(args) or 0)
-        except (PourDataError, UsageError) as exc:
+            with overwriting(bool(getattr(args, "overwrite", False))):
+                return int(args.func(args) or 0)
+        except (PourDataError, UsageError, ForeignFileError) as exc:
             print(f"pourbench: error: {exc}", file=sys.stderr)
             return 2
     except KeyboardInterrupt as exc:  # Ctrl-C: one line, no traceback (results are written atomically)

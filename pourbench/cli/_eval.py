@@ -11,11 +11,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .._manifest import claim
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
 from ._checks import Interrupted, at_least, name_list, note, writable_dir
 from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, build_config, run_benchmark
-from ..eval.records import job_files, label_by_config, load_records
+from ..eval.records import job_files, label_by_config, load_comparison, load_records
 from ..eval.report import compare_results, make_figures, time_breakdown
 
 
@@ -26,6 +27,8 @@ def _cmd_run(args):
                        device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit,
                        reference=False if args.no_reference else None)
     at_least(args.jobs, 1, "--jobs")
+    if args.job_timeout is not None and not args.job_timeout > 0:
+        raise UsageError(f"--job-timeout must be a positive number of seconds, got {args.job_timeout:g}")
     out = str(writable_dir(args.out or DEFAULT_OUT.parent / args.name, "--out"))
     if args.figures:
         writable_dir(args.figures, "--figures")
@@ -38,20 +41,20 @@ def _cmd_run(args):
     try:
         report = run_benchmark(cfg, out_dir=out, jobs=args.jobs, backend=args.backend,
                                scheduler=args.scheduler, force=args.force, progress=not args.quiet,
-                               figures_dir=args.figures, reuse=tuple(args.reuse))
+                               figures_dir=args.figures, reuse=tuple(args.reuse), job_timeout=args.job_timeout)
     except KeyboardInterrupt:
         n = len(load_records(job_files(out))[0]) if Path(out).is_dir() else 0
         raise Interrupted(f"{n} finished job(s) are kept in {out}; run again to resume") from None
     if args.profile:
         prof.disable()
-        stats_path = Path(out) / "profile.txt"
+        stats_path = claim(Path(out) / "profile.txt")
         with atomic_path(stats_path) as tmp, open(tmp, "w") as fh:
             pstats.Stats(prof, stream=fh).sort_stats("cumulative").print_stats(40)
 
         # jobs skipped as already done report the time they took when they ran
         paths = report.record_paths()
         table = time_breakdown(load_records(paths)[0], report.phases)
-        atomic_write_text(Path(out) / "time_breakdown.md", table)
+        atomic_write_text(claim(Path(out) / "time_breakdown.md"), table)
         print(table)
         print(f"cProfile of the parent process (use --jobs 1 to include the jobs' own calls): {stats_path}")
     for text in report.notes:
@@ -73,16 +76,20 @@ def _cmd_run(args):
     return 0
 
 
-def _finished_records(results):
+def _finished_records(results, show: bool = True):
+    """The finished records of one comparison of the folder ``results`` (one dataset and
+    version: :func:`~pourbench.eval.records.load_comparison`); what it left out is noted
+    (with ``show``, or where nothing is left to read)."""
     if not Path(results).is_dir():
         raise UsageError(f"{results}: no such results directory")
-    corrupt = []
-    records, _ = load_records(job_files(results), corrupt)
-    for message in corrupt:
-        note(f"{message}; left out")
-    if not records:
-        raise UsageError(f"no finished job files in {Path(results) / 'jobs'}")
-    return records
+    sel = load_comparison(results)
+    if show or not sel.records:
+        for text in sel.notes:
+            note(text)
+    if not sel.records:
+        of = f" of dataset {sel.dataset_hash}" if sel.dataset_hash and sel.notes else ""
+        raise UsageError(f"no finished job files{of} in {Path(results) / 'jobs'}")
+    return sel.records
 
 
 def _cmd_figures(args):
@@ -97,9 +104,11 @@ def _cmd_figures(args):
 
 
 def _cmd_compare(args):
-    for d in (args.run, args.reference):
-        _finished_records(d)
+    for d in dict.fromkeys((args.run, args.reference)):
+        _finished_records(d, show=False)  # a usage error before any comparison
     c = compare_results(args.run, args.reference, common_only=args.common)
+    for text in c.notes:
+        note(text)
     print(c.to_markdown())
     if c.missing:
         print(f"missing from {args.run}: " + ", ".join("/".join(map(str, j)) for j in c.missing[:10])
@@ -205,6 +214,11 @@ def add_eval_commands(sub) -> None:
                    help="loky: processes on this machine (default); dask: a Dask cluster (see --scheduler)")
     r.add_argument("--scheduler", help="Dask scheduler address (tcp://...); default: a LocalCluster")
     r.add_argument("--force", action="store_true", help="rerun jobs that are already done")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace files in the output folders that pourbench did not write (they are listed in no "
+                        ".pourbench-manifest.json; without it the command stops, exit 2, naming the first)")
+    r.add_argument("--job-timeout", type=float, default=None, metavar="SECONDS",
+                   help="end a job that runs longer and record it as failed (JobTimeout); loky backend")
     r.add_argument("--reuse", action="append", default=[], metavar="RESULTS_DIR",
                    help="take finished records of the same jobs (same key) from another results folder instead "
                         "of computing them (nothing is copied; repeatable)")
@@ -225,6 +239,9 @@ def add_eval_commands(sub) -> None:
     f.add_argument("results", help="a results directory (the --out of a run)")
     f.add_argument("--out", help="where the figures go (default: RESULTS/figures; the committed ones: "
                                   "make figures)")
+    f.add_argument("--overwrite", action="store_true",
+                   help="replace files in the output folders that pourbench did not write (they are listed in no "
+                        ".pourbench-manifest.json; without it the command stops, exit 2, naming the first)")
     f.set_defaults(func=_cmd_figures)
     rb = sub.add_parser("robustness", help="the same protocol on several lab draws: does the ranking hold?",
                         description="Run the benchmark on synthetic labs drawn with each --lab-seeds seed (into "
@@ -244,6 +261,9 @@ def add_eval_commands(sub) -> None:
     rb.add_argument("--jobs", type=int, default=2)
     rb.add_argument("--no-tune", action="store_true")
     rb.add_argument("--quiet", action="store_true")
+    rb.add_argument("--overwrite", action="store_true",
+                    help="replace files in the output folders that pourbench did not write (they are listed in no "
+                         ".pourbench-manifest.json; without it the command stops, exit 2, naming the first)")
     rb.add_argument("--reuse", action="append", default=[], metavar="LAB_SEED=RESULTS_DIR",
                     help="refer to that folder's finished records of lab draw LAB_SEED's jobs instead of computing "
                          "them (e.g. 0=results/default; repeatable)")

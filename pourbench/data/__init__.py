@@ -10,9 +10,9 @@ from ._ingest import (LEVEL_SAMPLES, RawTrial, ingest, ingest_dir, read_raw_dir,
                       write_raw_dir)
 from ._io import load, save, write_csv_dir
 from ._limits import DEFAULT_LIMITS, DataLimits, check_limits, parse_limit_items
-from ._schema import (CONTEXT_FIELDS, DT, FEATURES, IDENTITY_FIELDS, RECORDED_META, PourDataError, PourDataset,
-                      fill_identities)
-from ._splits import DEFAULT_FOLDS, SPLITS, default_fold, folds, split
+from ._schema import (CONTEXT_FIELDS, DT, FEATURES, HELD_TAIL_STEPS, IDENTITY_FIELDS, RECORDED_META, PourDataError,
+                      PourDataset, data_notes, fill_identities)
+from ._splits import DEFAULT_FOLDS, MIN_TRAIN_TRIALS, SPLITS, default_fold, folds, split, training_notes
 
 __all__ = [
     # the data model
@@ -22,6 +22,8 @@ __all__ = [
     "load", "save", "write_csv_dir",
     # checks on input data
     "DataLimits", "DEFAULT_LIMITS", "check_limits", "parse_limit_items",
+    # notes on data that passes the checks, for a run's report
+    "data_notes", "HELD_TAIL_STEPS", "training_notes", "MIN_TRAIN_TRIALS",
     # raw sensor streams
     "RawTrial", "LEVEL_SAMPLES", "ingest",
     "ingest_dir", "read_raw_dir", "write_raw_dir", "tilt_from_orientation", "roll_for_tilt",

@@ -19,7 +19,8 @@ Data without identities gets them from the static features: each distinct
 
 Every format is checked as it is read (:func:`load`): its structure (shapes, numeric
 arrays, finite values, constant static features; for CSV files each bad cell is named by
-file, trial, row and column) and, unless ``limits=None``, the physical ranges of
+file, trial, row and column; no trial whose recorded part ends in the padding's value,
+0 in both ``theta`` and ``force``) and, unless ``limits=None``, the physical ranges of
 :class:`~pourbench.data.DataLimits`.
 """
 
@@ -240,17 +241,52 @@ def load(path: str | PathLike, limits: DataLimits | None = DEFAULT_LIMITS) -> Po
         raise PourDataError(f"not a readable dataset ({type(exc).__name__}: {exc})", file=path) from None
 
 
+# how each format sets a trial's length, for the message of a length that counts padding
+_LENGTH_HINTS = {"csv": " (drop the file's trailing rows of zeros)", "npz": "",
+                 "npy": " (an .npy trial ends where its static features end: set them to 0 from step {n})"}
+
+
+def _check_padding(ds: PourDataset, file, kind: str) -> None:
+    """Raise :class:`PourDataError` for a trial whose recorded part ends in samples that are
+    exactly 0 in both ``theta`` and ``force`` -- the padding's value, counted as data.
+
+    No pour reads that: the force stream weighs the cup (the level readings are positive,
+    :class:`DataLimits`), a tilt computed from a tracker's orientation is exactly 0 only
+    by chance, and the synthetic lab's streams hold no exact 0 at all.  ``lengths`` equal
+    to ``T_max`` over zero padding has a method fit the padding as a pour held still at
+    0 deg (issue 34 measured dmp's pour error doubled, without a warning), so it is an
+    error, not a note.  Padding with the last value cannot be told from a cup held still:
+    :func:`~pourbench.data.data_notes` points it out.
+    """
+    steps = np.arange(ds.t_max)[None, :]
+    data = (steps < ds.lengths[:, None]) & ((ds.theta != 0) | (ds.force != 0))
+    last = np.where(data, steps, -1).max(axis=1, initial=-1)  # each trial's last step that is not padding
+    bad = np.flatnonzero(last < ds.lengths - 1)
+    if not bad.size:
+        return
+    i = int(bad[0])
+    total, n = int(ds.lengths[i]), int(last[i]) + 1
+    if n == 0:
+        problem = f"all its {total} samples are 0 in both theta and force, the padding's value: no recording"
+    else:
+        problem = (f"the samples past its first {n} ({total - n} of {total}, steps {n} to {total - 1}) are 0 in "
+                   f"both theta and force, the padding's value: padding counted as data, so its length must be {n}"
+                   + _LENGTH_HINTS[kind].format(n=n))
+    raise PourDataError(problem, file=file, trial=ds.trial_ids[i], field="lengths")
+
+
 def _load_checked(path: Path, limits: DataLimits | None) -> PourDataset:
     if path.is_dir():
         if (path / "ft").is_dir() and (path / "trials.csv").exists():
             return ingest_dir(path, limits)
-        ds = _load_csv_dir(path)
+        ds, kind = _load_csv_dir(path), "csv"
     elif path.suffix == ".npz":
-        ds = _load_npz(path)
+        ds, kind = _load_npz(path), "npz"
     elif path.suffix == ".npy":
-        ds = _load_npy(path)
+        ds, kind = _load_npy(path), "npy"
     else:
         raise PourDataError("unknown dataset format (expected .npz, .npy or a directory of CSVs)", file=path)
+    _check_padding(ds, path, kind)
     if limits is not None:
         check_limits(ds, limits, file=path)
     return ds

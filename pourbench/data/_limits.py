@@ -62,6 +62,12 @@ class DataLimits:
     tracker_angle_deg : (-360, 360)
         The tracker's ``yaw, pitch, roll`` (deg) [-27.0 .. 155.8]: beyond a full turn a
         value is not an angle (radians mislabelled would pass; 1e6 would not).
+    length_steps : (10, inf)
+        A trial's length in samples (``lengths``; steps of the dataset's ``dt``, 1/60 s)
+        [186 .. 719; 3.1 s .. 12.0 s].  Tilting a cup to pour and back takes seconds: the
+        lab's shortest trial is over 18 times the bound, and 10 steps is 1/6 s, no pour at all.
+        A trial of 1 or 2 samples is a recording cut off, or a row of something else read
+        as a trial.  No upper bound: a slow pour is still a pour.
     """
 
     theta_deg: tuple[float, float] = _limit(-30.0, 180.0, "deg", "cup rotation theta")
@@ -77,6 +83,7 @@ class DataLimits:
     ft_force_n: tuple[float, float] = _limit(-200.0, 200.0, "N", "raw force axis fx, fy, fz")
     ft_torque_nm: tuple[float, float] = _limit(-20.0, 20.0, "N m", "raw torque axis tx, ty, tz")
     tracker_angle_deg: tuple[float, float] = _limit(-360.0, 360.0, "deg", "tracker yaw, pitch, roll")
+    length_steps: tuple[float, float] = _limit(10.0, math.inf, "steps", "trial length")
 
     #: the limit each field of a dataset (:data:`~pourbench.data.FEATURES`) is checked against
     FIELD_LIMITS: ClassVar[dict[str, str]] = {
@@ -182,9 +189,9 @@ def parse_limit_items(items: Iterable[str], base: DataLimits | None = None) -> D
 def check_limits(ds: PourDataset, limits: DataLimits | None = None, file=None) -> None:
     """Raise :class:`PourDataError` for the first value of ``ds`` outside ``limits``.
 
-    Checks ``theta`` and ``force`` (every recorded step; padding is not data) and the
-    eight static features; the message names the trial, the field, the step and the
-    limit.
+    Checks each trial's length (``lengths``), ``theta`` and ``force`` (every recorded
+    step; padding is not data) and the eight static features; the message names the
+    trial, the field, the step and the limit.
 
     Parameters
     ----------
@@ -197,6 +204,11 @@ def check_limits(ds: PourDataset, limits: DataLimits | None = None, file=None) -
     limits = DEFAULT_LIMITS if limits is None else limits
     file = ds.source if file is None else file
     ids = ds.trial_ids
+    i = limits.first_outside("length_steps", ds.lengths)
+    if i is not None:
+        steps = int(ds.lengths[i])
+        raise PourDataError(limits.outside("length_steps", steps, f"({steps * ds.dt:.3g} s)"), file=file,
+                            trial=ids[i], field="lengths")
     recorded = np.arange(ds.t_max)[None, :] < ds.lengths[:, None]
     for name, arr, limit in (("theta", ds.theta, "theta_deg"), ("force", ds.force, "force_lbf")):
         lo, hi = getattr(limits, limit)

@@ -244,3 +244,85 @@ def validate(ds: PourDataset, file=None) -> None:
                             field=CONTEXT_FIELDS[j])
     if not (np.isfinite(ds.dt) and ds.dt > 0):
         raise PourDataError(f"dt must be positive, got {ds.dt}", file=file, field="dt")
+
+
+# a trial's last samples repeating one sample exactly, in both streams, this many times
+# over: a sensor's noise changes a float's last digits from one sample to the next (the
+# synthetic lab's streams never repeat a sample at all), while padding with the last
+# value repeats it to T_max; 10 steps is 1/6 s at 60 Hz
+HELD_TAIL_STEPS = 10
+# equal lengths over fewer trials can be chance; over 3, the lab's (186 to 719 steps) never are
+_EQUAL_LENGTHS_MIN_TRIALS = 3
+
+
+def data_notes(ds: PourDataset) -> list[str]:
+    """Facts about ``ds`` that are no error but limit what a benchmark on it can say.
+
+    For a run's report, one line each, empty for data like the synthetic lab's:
+
+    * a context column with the same value in every trial (``rho`` of a one-material
+      lab): no method can learn its effect;
+    * every trial of one length (``T_max``): a lab's pours differ in duration, so either
+      the trials were resampled to one length or ``lengths`` counts the padding;
+    * trials whose last :data:`HELD_TAIL_STEPS` or more samples repeat one sample exactly
+      in both ``theta`` and ``force``, as padding with the last value does (zero padding
+      counted as data is an error of :func:`~pourbench.data.load`);
+    * trials with varying values past their length, which padding never has: if they are
+      recorded samples, ``lengths`` cuts the trial short.
+
+    Parameters
+    ----------
+    ds : PourDataset
+
+    Returns
+    -------
+    list of str
+        The notes, dataset-wide facts first; one note covers every trial of its kind.
+    """
+    notes = []
+    n = len(ds)
+    if n >= 2:
+        for j, name in enumerate(CONTEXT_FIELDS):
+            col = ds.context[:, j]
+            # within rounding of its value (a CSV's digits), as a trial's static features
+            if np.ptp(col) <= 1e-9 * max(1.0, abs(col[0])):
+                notes.append(f"context column {name!r} is constant ({col[0]:g}) over all {n} trials: methods "
+                             "cannot learn its effect")
+    if n >= _EQUAL_LENGTHS_MIN_TRIALS and np.all(ds.lengths == ds.lengths[0]):
+        notes.append(f"all {n} trials are {int(ds.lengths[0])} steps long: a lab's pours differ in duration; if the "
+                     "trials are padded to one length, lengths counts the padding")
+    steps = np.arange(1, ds.t_max)[None, :]
+    changes = (ds.theta[:, 1:] != ds.theta[:, :-1]) | (ds.force[:, 1:] != ds.force[:, :-1])
+    # each trial's last sample that differs from the one before it (0: none does)
+    last = np.where(changes & (steps < ds.lengths[:, None]), steps, 0).max(axis=1, initial=0)
+    held = ds.lengths - 1 - last
+    bad = np.flatnonzero(held >= HELD_TAIL_STEPS)
+    if bad.size:
+        i = int(bad[0])
+        notes.append(f"trial {ds.trial_ids[i]}: its last {int(held[i])} of {int(ds.lengths[i])} samples repeat its "
+                     f"sample at step {int(last[i])} exactly in both theta and force, as padding with the last value "
+                     f"does; if they are padding, its length is {int(last[i]) + 1}" + _likewise(ds, bad[1:]))
+    beyond = []
+    for i, length in enumerate(ds.lengths):
+        for name, arr in (("theta", ds.theta), ("force", ds.force)):
+            tail = arr[i, length:]
+            tail = tail[np.isfinite(tail)]  # NaN is a padding too
+            if tail.size and np.ptp(tail) > 0:
+                beyond.append((i, name))
+                break
+    if beyond:
+        i, name = beyond[0]
+        notes.append(f"trial {ds.trial_ids[i]}: {name} varies past its length {int(ds.lengths[i])}, which padding "
+                     "never does; if those are recorded samples, lengths cuts the trial short"
+                     + _likewise(ds, [b[0] for b in beyond[1:]]))
+    return notes
+
+
+def _likewise(ds: PourDataset, index, shown: int = 3) -> str:
+    """``"; likewise 2 more trials (T0001, T0003)"`` for the trials ``index``, the first few by id."""
+    if not len(index):
+        return ""
+    every = ds.trial_ids
+    ids = [every[i] for i in index]
+    more = ", ..." if len(ids) > shown else ""
+    return f"; likewise {len(ids)} more trial{'s' if len(ids) != 1 else ''} ({', '.join(ids[:shown])}{more})"

@@ -15,6 +15,10 @@ _FIELD = {"cup": "cup", "container": "container", "material": "material"}
 # held-out elements of the default fold: one of each kind, as in the paper
 DEFAULT_ELEMENTS = {"cup": "cup3", "container": "ctn4", "material": "beans"}
 DEFAULT_FOLDS = {name: tuple(DEFAULT_ELEMENTS[k] for k in name.split("+")) for name in SPLITS}
+# fewer training trials than ProMP's default 20 basis weights leave its weight covariance
+# singular (its reg_covar alone holds it up), and gmr's default 15 neighbours are then most
+# of the training set: a score on such a fold says more about the fold than the method
+MIN_TRAIN_TRIALS = 20
 
 
 def _kinds(name: str) -> list[str]:
@@ -60,3 +64,31 @@ def split(dataset: PourDataset, name: str, fold: Sequence[str] | None = None,
         raise PourDataError(f"split {name!r} fold {fold} leaves no training trials",
                             file=dataset.source, field=name)
     return dataset.subset(train), dataset.subset(test)
+
+
+def training_notes(train: PourDataset, split_name: str, fold: Sequence[str],
+                   min_train: int = MIN_TRAIN_TRIALS) -> list[str]:
+    """Notes (not errors) on the training set of one fold, for a run's report.
+
+    Parameters
+    ----------
+    train : PourDataset
+        The fold's training trials (the first of :func:`split`'s pair).
+    split_name : str
+        One of :data:`SPLITS`.
+    fold : sequence of str
+        The held-out elements, e.g. ``("cup3",)``.
+    min_train : int
+        Fewer training trials than this get a note (default :data:`MIN_TRAIN_TRIALS`).
+
+    Returns
+    -------
+    list of str
+        Empty, or a note that the fold trains on fewer than ``min_train`` trials.
+    """
+    _kinds(split_name)
+    fold = (fold,) if isinstance(fold, str) else tuple(fold)
+    if len(train) >= min_train:
+        return []
+    return [f"{split_name} fold {'+'.join(map(str, fold))} trains on {len(train)} trial{'s' if len(train) != 1 else ''}"
+            f", fewer than {min_train}: its scores say more about the few trials than about the methods"]

@@ -11,10 +11,15 @@ name of a built-in.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import importlib
+import sys
 import traceback
+import uuid
 from dataclasses import dataclass
 from importlib import metadata
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -112,6 +117,49 @@ def get_method_class(name: str) -> type:
     if info.error:
         raise ImportError(info.error)
     return info.cls
+
+
+def is_builtin(name: str) -> bool:
+    """Whether ``name`` is a built-in method, whose code is pourbench's own and identified by
+    its version; anything else is third-party code."""
+    return name in BUILTINS
+
+
+def _package_digest(root: Path) -> str:
+    """sha256 over the relative paths and bytes of every file of a package folder (compiled
+    caches left out: they follow from the sources)."""
+    digest = hashlib.sha256()
+    for f in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                    and p.suffix not in (".pyc", ".pyo")):
+        digest.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def method_code_identity(name: str) -> dict:
+    """What identifies the code of a third-party method in its jobs' keys: its distribution
+    and version (an entry point's) and a digest of every file of its top-level package (or
+    of its module, when it is a single file), so that editing a plugin, even without a new
+    version, recomputes its jobs.  A class without a source file (defined in ``__main__``,
+    a notebook, ``exec``) gets a fresh random token: its results are never reused.
+
+    Built-ins return ``{}``: their code is identified by pourbench's version (their keys
+    stay what they were)."""
+    if is_builtin(name):
+        return {}
+    cls = get_method_class(name)
+    plugins, _ = _plugin_entries()
+    ident = {"origin": plugins[name].origin if name in plugins else "not installed"}
+    module = sys.modules.get(cls.__module__)
+    source = getattr(module, "__file__", None)
+    if cls.__module__ == "__main__" or not source:
+        ident["unreproducible"] = uuid.uuid4().hex  # nothing to recognise it by next time
+        return ident
+    top = sys.modules.get(cls.__module__.partition(".")[0])
+    top_file = Path(getattr(top, "__file__", None) or source)
+    root = top_file.parent if top_file.name == "__init__.py" else top_file
+    ident["code"] = _package_digest(root) if root.is_dir() else hashlib.sha256(root.read_bytes()).hexdigest()[:16]
+    return ident
 
 
 def get_method(name: str, **params) -> TrajectoryGenerator:

@@ -8,11 +8,11 @@ the shared learned ``frc``) <- ``_jobs`` (one job, the shared caches) <- ``_run`
 checked request of a run: :class:`RunConfig`).
 """
 
-from ._jobs import demo_dtw_matrix, run_job, tuned_params
+from ._jobs import JobTimeout, MethodInterrupt, demo_dtw_matrix, run_job, tuned_params
 from ._judge import JUDGE_SEED, force_model, judge_environment, resolve_env
 from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_jobs, runnable_folds, spread_folds
 from ._robustness import run_robustness
-from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark
+from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark, running_jobs_bar
 from ._runfile import ENVS, RunConfig, UsageError, build_config, parse_value, read_run_file
 from ._tuning import (HORIZON_S, TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, horizon_steps, inner_fold,
                       inner_split, select_checkpoint, tune, validation_scores)
@@ -24,5 +24,5 @@ __all__ = [
     "tune", "candidates", "choose", "inner_fold", "inner_split", "validation_scores", "select_checkpoint",
     "TUNING_BUDGET", "TUNING_SEED", "Validation", "HORIZON_S", "horizon_steps",
     "JUDGE_SEED", "resolve_env", "force_model", "judge_environment",
-    "run_robustness",
+    "run_robustness", "running_jobs_bar", "JobTimeout", "MethodInterrupt",
 ]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ... import __version__
 from ...data import DEFAULT_FOLDS, PourDataError, PourDataset, default_fold, folds, split
-from ...methods import get_method, get_method_class
+from ...methods import get_method, get_method_class, is_builtin, method_code_identity
 from ._judge import JUDGE_SEED
 from ._reference import REFERENCE, DemonstratedAgain, can_demonstrate_again, method_class
 from ._tuning import HORIZON_S, TUNING_BUDGET, candidates
@@ -48,6 +48,7 @@ class JobSpec:
     tune: bool = False
     label: str = ""
     horizon_s: float = HORIZON_S  # how long a rollout may run (the protocol's constant)
+    timeout_s: float | None = None  # --job-timeout: supervision, not identity (never in the key)
 
     @property
     def name(self) -> str:
@@ -67,6 +68,8 @@ class JobSpec:
             ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
         if self.tune:  # what is searched is part of what determines the result
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
+        if self.method != REFERENCE and not is_builtin(self.method):  # a plugin's code is not pourbench's version
+            ident["code"] = method_code_identity(self.method)
         return ident
 
     @functools.cached_property
@@ -148,6 +151,17 @@ def job_params(method: str, user_params: dict, run_options: dict) -> dict:
     return params
 
 
+def given_config(method, params: dict) -> dict:
+    """The method's config (:meth:`~pourbench.methods.TrajectoryGenerator.config`) with the
+    parameters it was built with laid over what ``get_params`` reports: a ``get_params``
+    that leaves one out, or reports another value, can never make two configurations share
+    a key.  For a method whose ``get_params`` is right (every built-in, as
+    ``check_generator`` holds) this is its config unchanged."""
+    config = method.config()
+    given = json.loads(json.dumps(params, default=str))
+    return {**config, "params": {**config["params"], **given}}
+
+
 def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: str, config,
               out_dir: str | PathLike, threads: int) -> list[JobSpec]:
     """One :class:`JobSpec` per (method, split, fold, seed) of ``config`` (a
@@ -166,7 +180,7 @@ def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: 
         params = job_params(name, config.params.get(label, {}), run_options)
         method = get_method(name, **params)
         method.validate_params()
-        method_config = method.config()
+        method_config = given_config(method, params)
         n_seeds = config.seeds if type(method).get_tag("stochastic") else 1
         for sp in config.splits:
             for fold in fold_lists[sp]:

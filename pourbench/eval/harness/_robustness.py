@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ..records import load_records
 from ..report import plot_rank_agreement, rank_agreement, robustness_markdown
@@ -36,7 +37,7 @@ def run_robustness(lab_seeds, out_dir, metrics=("w1_ratio", "pour_error_pct"), f
             report = run_benchmark(out_dir=d, data_seed=seed, reuse=where, **run_kwargs)
         runs[seed] = load_records(report.record_paths())[0]
     results = {m: rank_agreement(runs, m) for m in dict.fromkeys(metrics)}
-    atomic_write_text(out / "robustness.md", "\n".join(robustness_markdown(r) for r in results.values()))
+    atomic_write_text(claim(out / "robustness.md"), "\n".join(robustness_markdown(r) for r in results.values()))
     if figures_dir is not None:
         Path(figures_dir).mkdir(parents=True, exist_ok=True)
         for m, r in results.items():

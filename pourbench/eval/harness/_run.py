@@ -3,26 +3,32 @@ cluster, and the outputs; resumable, and never mixing results of another config.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 
-from ..._utils import atomic_write_text
-from ...data import PourDataError, PourDataset, load, save
+from ..._manifest import claim
+from ..._utils import atomic_write_text, is_leftover_temporary
+from ...data import PourDataError, PourDataset, data_notes, load, save, split, training_notes
 from ...lab import lab_fingerprint, synthetic_dataset
+from ...methods import is_builtin
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
 from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, record_death, register_dataset, run_job, running_marker
 from ._judge import resolve_env
+from ._reference import REFERENCE
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
 from ._runfile import RunConfig
 
 log = logging.getLogger("pourbench")
 DEFAULT_OUT = Path("results") / "local" / "default"  # git-ignored: a run never writes a committed folder by default
+RUN_OUTPUTS = ("run.toml", "summary.csv", "report.md")  # what a run writes at the top of its folder
 
 
 @dataclass
@@ -80,8 +86,8 @@ def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int =
     except PourDataError:
         same = False
     if not same:
-        save(fresh, ds_path)
-    atomic_write_text(key_path, key + "\n")
+        save(fresh, claim(ds_path))
+    atomic_write_text(claim(key_path), key + "\n")
     return ds_path, load(ds_path, limits=limits)
 
 
@@ -95,23 +101,39 @@ def _finished(path: Path) -> bool:
 def _triage(specs, force: bool, reuse: tuple, report: RunReport) -> tuple[list, list]:
     """Which jobs to compute (``pending``) and every record path of the run (``paths``):
     a finished record in this folder or in a ``reuse`` folder is taken; a corrupt one is
-    named, removed and recomputed; ``force`` recomputes everything."""
+    named, removed and recomputed; ``force`` recomputes everything.  A record of a newer
+    schema or pourbench version than this one is not corrupt, only unreadable here: it is
+    never removed or overwritten (``force`` neither), its job is left out of the run, and
+    a note (``report.notes``) names both."""
+    from ..records import NewerRecordError, is_newer_version
+
     pending, paths = [], []
     for spec in specs:
-        if force and spec.path.exists():
-            spec.path.unlink()  # recomputed, not taken from the lock's finished record
+        rec, newer = None, None
         if spec.path.exists():
             try:
                 rec = read_job(spec.path)
+            except NewerRecordError as exc:
+                newer = str(exc)
             except ValueError as exc:
-                report.corrupt.append(str(exc))
-                log.warning("%s; recomputing", exc)
+                if not force:  # force removes the run's records alike, without a word
+                    report.corrupt.append(str(exc))
+                    log.warning("%s; recomputing", exc)
                 spec.path.unlink()
-                rec = None
-            if rec is not None and rec.ok:
-                report.skipped.append(str(spec.path))
-                paths.append(spec.path)
-                continue
+            if rec is not None and is_newer_version(rec.version):
+                newer = (f"result file {spec.path} was written by pourbench {rec.version}, newer than this one "
+                         "(upgrade pourbench)")
+        if newer is not None:
+            report.notes.append(f"{newer}; left in place, and its job ({spec.name} / {spec.split} / "
+                                f"{'-'.join(spec.fold)} / seed {spec.seed}) left out of this run")
+            continue
+        if force and rec is not None:
+            spec.path.unlink()  # recomputed, not taken from the lock's finished record
+            rec = None
+        if rec is not None and rec.ok:
+            report.skipped.append(str(spec.path))
+            paths.append(spec.path)
+            continue
         other = None if force else next((Path(d) / "jobs" / spec.path.name for d in reuse
                                          if _finished(Path(d) / "jobs" / spec.path.name)), None)
         if other is not None:
@@ -127,7 +149,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
                   out_dir: str | PathLike | None = None, jobs: int = 1, backend: str = "loky",
                   scheduler: str | None = None, force: bool = False, progress: bool = True,
                   data_seed: int | None = None, figures_dir: str | PathLike | None = None,
-                  reuse: tuple = ()) -> RunReport:
+                  reuse: tuple = (), job_timeout: float | None = None) -> RunReport:
     """Run (or resume) the benchmark ``config`` asks for (default: :class:`RunConfig`'s
     defaults, every built-in on every split); see ``pourbench run --help``.
 
@@ -141,9 +163,11 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     ``summary.csv`` and ``report.md`` into ``out_dir``, and the figures into
     ``figures_dir`` when given.  ``reuse``: other results folders whose finished records
     of the same jobs (same key) are taken instead of computing them again (counted in
-    :attr:`RunReport.reused`; nothing is copied).
+    :attr:`RunReport.reused`; nothing is copied).  ``job_timeout``: seconds after which a
+    job is ended and recorded as failed (``JobTimeout``; loky backend).  A run with a
+    method that is not built in runs its jobs in worker processes even with ``jobs=1``, so
+    that a method that ends its process ends only its job.
     """
-    from tqdm.auto import tqdm
 
     config = config if config is not None else RunConfig()
     config.check()
@@ -162,15 +186,20 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     config = dataclasses.replace(config, env=resolve_env(config.env, ds), lab_seed=data_seed,
                                  data=str(ds_path) if data is not None else None)
     notes = _check_dataset(ds, config.splits, config.folds)
-    out.mkdir(parents=True, exist_ok=True)
+    for name in RUN_OUTPUTS:  # a file of the user's in their place stops the run before any work
+        claim(out / name)
     config.write(out, ds)
     register_dataset(str(ds_path), ds)
     threads = job_threads(jobs)
     specs = plan_jobs(ds, ds_path, dataset_hash, config, out, threads)
+    if job_timeout:
+        specs = [dataclasses.replace(s, timeout_s=float(job_timeout)) for s in specs]
+    isolate = not all(s.method == REFERENCE or is_builtin(s.method) for s in specs)
     report = RunReport(out, notes=notes)
-    # a process killed mid-write leaves its temporary file (never a result): clear them
+    # a process killed mid-write leaves its temporary file (never a result): clear them, and nothing else
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
-        leftover.unlink(missing_ok=True)
+        if is_leftover_temporary(leftover):
+            leftover.unlink(missing_ok=True)
     pending, paths = _triage(specs, force, reuse, report)
     # h1 once per (split, fold), with every core, before the jobs fan out
     t1 = time.perf_counter()
@@ -179,22 +208,20 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     phases["test_dtw_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     os.environ[PARENT_PID_VARIABLE] = str(os.getpid())  # workers end when this process dies
-    bar = tqdm(total=len(pending), desc="jobs", disable=not progress, unit="job")
-    # first pass: jobs another run on this directory holds are left to it; then wait for those
-    by_path = {str(s.path): s for s in pending}
-    busy = []
-    for wait, batch in ((False, longest_first(pending, ds)), (True, busy)):
-        for res in _execute(batch, jobs, backend, scheduler, wait):
-            if res["status"] == "busy":
-                busy.append(by_path[res["path"]])
-                continue
-            if res["status"] == "taken":
-                report.taken.append(res["path"])
-            else:
-                (report.failed if res["status"] != "ok" else report.done).append(res)
-            bar.set_postfix_str(Path(res["path"]).name.split("__s")[0], refresh=False)
-            bar.update()
-    bar.close()
+    with running_jobs_bar(out, len(pending), progress) as bar:
+        # first pass: jobs another run on this directory holds are left to it; then wait for those
+        by_path = {str(s.path): s for s in pending}
+        busy = []
+        for wait, batch in ((False, longest_first(pending, ds)), (True, busy)):
+            for res in _execute(batch, jobs, backend, scheduler, wait, isolate):
+                if res["status"] == "busy":
+                    busy.append(by_path[res["path"]])
+                    continue
+                if res["status"] == "taken":
+                    report.taken.append(res["path"])
+                else:
+                    (report.failed if res["status"] != "ok" else report.done).append(res)
+                bar.update()
     phases["jobs_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     records = write_outputs(out, paths, config.verdict)
@@ -206,6 +233,44 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     report.wall_s = time.perf_counter() - t0
     report.phases = phases
     return report
+
+
+def _short_job_name(marker: Path) -> str:
+    """``lstm__cup__c1__s0__<key>.running`` as ``lstm cup s0``."""
+    parts = marker.name.split("__")
+    return " ".join(parts[:2] + parts[3:4]) if len(parts) >= 4 else marker.stem
+
+
+@contextlib.contextmanager
+def running_jobs_bar(out: Path, total: int, progress: bool, poll_s: float = 1.0):
+    """The jobs' progress bar, naming the jobs running now (their running markers in
+    ``OUT/locks/``, listed every ``poll_s`` by a daemon thread: one directory listing a
+    second, whichever process runs the jobs)."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, desc="jobs", disable=not progress, unit="job")
+    done = threading.Event()
+
+    def watch():
+        shown = None
+        while not done.wait(poll_s):
+            names = sorted(_short_job_name(m) for m in (out / "locks").glob("*.running"))
+            text = ("running: " + ", ".join(names[:4]) + (f" +{len(names) - 4}" if len(names) > 4 else "")
+                    if names else "")
+            if text != shown:
+                bar.set_postfix_str(text)
+                shown = text
+
+    watcher = threading.Thread(target=watch, name="pourbench-progress", daemon=True)
+    if progress:
+        watcher.start()
+    try:
+        yield bar
+    finally:
+        done.set()
+        if progress:
+            watcher.join()
+        bar.close()
 
 
 def job_threads(jobs: int) -> int:
@@ -220,20 +285,25 @@ def job_threads(jobs: int) -> int:
 def _check_dataset(ds, splits, fold_mode) -> list:
     """Everything that would make jobs fail for the data's sake, before any work starts.
 
-    Returns the notes of the folds that will be skipped.
+    Returns the notes: the data's (:func:`~pourbench.data.data_notes`), the folds that will
+    be skipped, and each training set too small to trust (:func:`~pourbench.data.training_notes`).
     """
-    notes = []
+    notes = data_notes(ds)  # what no recording looks like, short of an error (a constant context column)
     for sp in splits:
         kept, skipped = runnable_folds(ds, sp, fold_mode)
         notes += skipped
         if not kept:
             raise PourDataError(f"split {sp!r} has no fold with at least {MIN_TEST_TRIALS} test trials and "
                                 "some training trials", file=ds.source, field=sp)
+        for fold in kept:
+            notes += training_notes(split(ds, sp, fold)[0], sp, fold)
     return notes
 
 
 
-def _execute(specs, jobs, backend, scheduler, wait=True):
+def _execute(specs, jobs, backend, scheduler, wait=True, isolate=False):
+    """The jobs' statuses as they finish.  ``isolate``: even with ``jobs=1`` the jobs run in
+    a worker process, so that a method that ends its process ends only its job."""
     if not specs:
         return
     if backend == "dask":
@@ -241,23 +311,57 @@ def _execute(specs, jobs, backend, scheduler, wait=True):
         return
     if backend != "loky":
         raise ValueError(f"unknown backend {backend!r} (loky or dask)")
-    if jobs == 1:
+    if jobs == 1 and not isolate:
         for s in specs:
             yield run_job(s, wait)
         return
     yield from _execute_loky(specs, jobs, wait)
 
 
-def _execute_loky(specs, jobs, wait=True):
-    """The jobs on ``jobs`` loky workers, surviving a worker that dies (a method that calls
-    ``os._exit``, a signal, the OOM killer): the jobs it was running are those whose
-    :func:`~pourbench.eval.harness._jobs.running_marker` is left; each is run again alone,
-    and one that kills its worker alone too gets a failed record naming the death; then
-    the pool goes on with the rest.  Nothing is rerun that finished."""
-    from joblib import Parallel, delayed
+def _ended_for_timeout(spec):
+    """The status of a job whose worker ended itself past ``--job-timeout`` (its failed
+    record written, its marker saying so), else None."""
+    marker = running_marker(spec)
+    try:
+        if marker.read_text() != "timeout":
+            return None
+    except FileNotFoundError:
+        return None
+    marker.unlink()
+    return {"path": str(spec.path), "status": "failed", "error": read_job(spec.path).error}
+
+
+def _alone(specs, wait):
+    """Each job in turn on one loky worker; one that kills its worker gets a failed record
+    naming the death (or the timeout its worker ended it for), and the next job gets a new
+    worker."""
     from joblib.externals.loky import get_reusable_executor
     from joblib.externals.loky.process_executor import TerminatedWorkerError
 
+    for s in specs:
+        try:
+            yield get_reusable_executor(max_workers=1).submit(run_job, s, wait).result()
+        except TerminatedWorkerError as exc:
+            timed_out = _ended_for_timeout(s)
+            if timed_out is not None:
+                yield timed_out
+                continue
+            codes = str(exc).split("The exit codes of the workers are", 1)[-1].strip().split("\n")[0].strip(" .")
+            yield record_death(s, f"exit codes {codes}" if codes else "killed")
+
+
+def _execute_loky(specs, jobs, wait=True):
+    """The jobs on ``jobs`` loky workers, surviving a worker that dies (a method that calls
+    ``os._exit``, a signal, the OOM killer): the jobs it was running are those whose
+    :func:`~pourbench.eval.harness._jobs.running_marker` is left; each is run again alone
+    (:func:`_alone`), then the pool goes on with the rest.  Nothing is rerun that
+    finished.  ``jobs=1`` (a run with a method that is not built in) runs each job alone."""
+    from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    if jobs == 1:
+        yield from _alone(specs, wait)
+        return
     pending = list(specs)
     while pending:
         seen = set()
@@ -277,14 +381,14 @@ def _execute_loky(specs, jobs, wait=True):
                 yield {"path": str(s.path), "status": "ok", "error": None}
             else:
                 rest.append(s)
+        for s in list(rest):
+            timed_out = _ended_for_timeout(s)
+            if timed_out is not None:
+                rest.remove(s)
+                yield timed_out
         # the jobs running when the worker died (every job left, if none says so)
         suspects = [s for s in rest if running_marker(s).exists()] or rest
-        for s in suspects:
-            try:
-                yield get_reusable_executor(max_workers=1).submit(run_job, s, wait).result()
-            except TerminatedWorkerError as exc:
-                codes = str(exc).split("The exit codes of the workers are", 1)[-1].strip().split("\n")[0].strip(" .")
-                yield record_death(s, f"exit codes {codes}" if codes else "killed")
+        yield from _alone(suspects, wait)
         pending = [s for s in rest if s not in suspects]
 
 

@@ -48,6 +48,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ...methods import (BUILTINS, PRESETS, InvalidParameterError, available_methods, default_methods,
@@ -193,7 +194,7 @@ class RunConfig:
 
     def write(self, out_dir, dataset=None) -> Path:
         path = Path(out_dir) / "run.toml"
-        atomic_write_text(path, self.to_toml(dataset))
+        atomic_write_text(claim(path), self.to_toml(dataset))
         return path
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from ...data import PourDataset
 from ...sim import REQUIRED_FIELDS, PhysicsEnv
-from ...units import TRACKER_HZ
+from ...units import PHYSICAL_LIMIT_DEG, TRACKER_HZ
 
 SUCCESS_TOLERANCE = 0.10  # relative pour error
 SPILL_TOLERANCE_ML = 1e-6
@@ -32,6 +32,17 @@ def ending(theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray) -> dict:
     last = theta[np.arange(len(lengths)), lengths - 1]
     upright = np.abs(last - theta[:, 0]) <= UPRIGHT_TOLERANCE_DEG
     return {"stopped": fired & upright, "stopped_tilted": fired & ~upright, "cut": ~fired}
+
+
+def invalid_trials(theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Per rollout: whether it left the physically possible at any step (a non-finite
+    angle, or ``|theta| > PHYSICAL_LIMIT_DEG``).  Such a trial is scored as a failed pour
+    (:func:`outcome`), and a method with any is marked wherever it is ranked."""
+    theta = np.asarray(theta, float)
+    valid = np.arange(theta.shape[1])[None, :] < np.asarray(lengths)[:, None]
+    with np.errstate(invalid="ignore"):
+        impossible = ~np.isfinite(theta) | (np.abs(theta) > PHYSICAL_LIMIT_DEG)
+    return np.any(impossible & valid, axis=1)
 
 
 def out_of_range(theta: np.ndarray, lengths: np.ndarray, train_max_deg: float) -> np.ndarray:
@@ -62,7 +73,8 @@ def has_ground_truth(dataset) -> bool:
 def rollout_ending(theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, train_max_deg: float) -> dict:
     """What is measured of a rollout without any ground truth: how it ended (:func:`ending`)
     and whether it left the range of the training demonstrations (:func:`out_of_range`)."""
-    return {**ending(theta, lengths, stopped), "out_of_range": out_of_range(theta, lengths, train_max_deg)}
+    return {**ending(theta, lengths, stopped), "out_of_range": out_of_range(theta, lengths, train_max_deg),
+            "invalid": invalid_trials(theta, lengths)}
 
 
 def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: np.ndarray, seed: int = 0) -> dict:
@@ -75,13 +87,18 @@ def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: 
     Returns per-trial arrays: ``poured_ml``, ``pour_error_ml`` (generated minus the
     demonstration's poured volume), ``pour_error_pct``, ``spill_ml``, ``success``
     (within 10 % and no spill) and how the rollout ended (:func:`ending`: ``stopped``,
-    ``stopped_tilted``, ``cut``).
+    ``stopped_tilted``, ``cut``) and ``invalid`` (:func:`invalid_trials`).  An invalid trial
+    is not replayed (the physics would read a meaningless angle): it is scored as a failed
+    pour, nothing poured and the cup's whole content (``v_init_ml``) spilled.
     """
     lengths = np.asarray(lengths)
+    theta = np.asarray(theta, float)
+    invalid = invalid_trials(theta, lengths)
     env = PhysicsEnv(test, noise=False, seed=seed)
     T = int(lengths.max()) + SETTLE_STEPS
     idx = np.minimum(np.arange(T)[None, :], lengths[:, None] - 1)
-    held = np.take_along_axis(np.asarray(theta, float), np.minimum(idx, theta.shape[1] - 1), axis=1)
+    held = np.take_along_axis(theta, np.minimum(idx, theta.shape[1] - 1), axis=1)
+    held[invalid] = theta[invalid, :1]  # held upright where it began
     read_at = lengths - 1 + SETTLE_STEPS
     poured = np.empty(len(lengths))
     spill = np.empty(len(lengths))
@@ -91,9 +108,11 @@ def outcome(test: PourDataset, theta: np.ndarray, lengths: np.ndarray, stopped: 
             env.step(held[:, t])
         now = read_at == t
         poured[now], spill[now] = env.poured_ml[now], env.spilled_ml[now]
+    poured[invalid] = 0.0
+    spill[invalid] = test.meta["v_init_ml"].to_numpy(float)[invalid]
     target = test.meta["v_poured_ml"].to_numpy(float)
     err = poured - target
     pct = 100.0 * err / np.maximum(target, 1e-9)
     success = (np.abs(pct) <= 100 * SUCCESS_TOLERANCE) & (spill <= SPILL_TOLERANCE_ML)
     return {"poured_ml": poured, "pour_error_ml": err, "pour_error_pct": pct, "spill_ml": spill,
-            "success": success, **ending(theta, lengths, stopped)}
+            "success": success, **ending(theta, lengths, stopped), "invalid": invalid}

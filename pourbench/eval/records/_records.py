@@ -6,7 +6,8 @@ them, the report and the figures read them.  A record is one JSON file
 
 Schema (version :data:`SCHEMA_VERSION`): the fields of :class:`JobRecord`.  Files
 written before the ``schema`` field existed have the same layout and read as version 1;
-a file from a newer schema is refused with the version it needs.
+a file from a newer schema is refused with the version it needs (:class:`NewerRecordError`,
+a ``ValueError`` that is not corruption: such a file is left in place).
 """
 
 from __future__ import annotations
@@ -90,9 +91,10 @@ class JobRecord:
         if not isinstance(d, dict):
             raise ValueError(f"corrupt result file {source}: not a JSON object")
         schema = d.get("schema", 1)
-        if not isinstance(schema, int) or schema > SCHEMA_VERSION:
-            raise ValueError(f"result file {source} has schema {schema!r}; this pourbench reads up to "
-                             f"{SCHEMA_VERSION} (upgrade pourbench)")
+        if isinstance(schema, bool) or not isinstance(schema, int):
+            raise ValueError(f"corrupt result file {source}: schema {schema!r} is not a whole number")
+        if schema > SCHEMA_VERSION:
+            raise NewerRecordError(source, schema)
         names = {f.name for f in fields(cls)}
         required = [f.name for f in fields(cls) if f.default is f.default_factory is MISSING]
         missing = [k for k in required if k not in d]
@@ -106,6 +108,19 @@ class JobRecord:
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
                 raise ValueError(f"corrupt result file {source}: metric {name!r} is {value!r}, not a number")
         return rec
+
+
+class NewerRecordError(ValueError):
+    """A result file of a newer schema than this pourbench reads: not corrupt, and never to
+    be removed or overwritten (a newer pourbench reads it); ``path`` and ``schema`` name it."""
+
+    def __init__(self, path, schema: int):
+        self.path, self.schema = path, schema
+        super().__init__(f"result file {path} has schema {schema!r}; this pourbench reads up to "
+                         f"{SCHEMA_VERSION} (upgrade pourbench)")
+
+    def __reduce__(self):  # raised in a worker, it crosses to the parent whole
+        return type(self), (self.path, self.schema)
 
 
 def _json_default(o):
@@ -123,7 +138,8 @@ def write_job(record: JobRecord, path: str | PathLike) -> Path:
 
 
 def read_job(path: str | PathLike) -> JobRecord:
-    """Read a job file; raises ``ValueError`` naming the file when it is corrupt or incomplete."""
+    """Read a job file; raises ``ValueError`` naming the file when it is corrupt or incomplete,
+    :class:`NewerRecordError` (a ``ValueError``) when its schema is newer than this pourbench reads."""
     path = Path(path)
     try:
         d = json.loads(path.read_text())
@@ -199,11 +215,24 @@ def _config_difference(configs: list[dict]) -> list[str]:
             for c in configs]
 
 
+#: appended to the label of a method with any invalid trial (``extra["invalid_trials"]``: a
+#: rollout beyond the physically possible, scored as a failed pour) in every table and figure
+INVALID_MARK = "[invalid trials]"
+
+
 def label_by_config(records: list[JobRecord]) -> list[JobRecord]:
-    """The records with each label that holds several configurations split into one label
-    per configuration (``mean [barycenter=True]``), so that no table or figure averages
-    different configurations; records of a label with one configuration keep it.  Returns
-    copies; the records given are left alone."""
+    """The labels records are reported under: each label that holds several configurations
+    split into one label per configuration (``mean [barycenter=True]``), so that no table
+    or figure averages different configurations (a label with one configuration keeps it);
+    then every label with an invalid trial in any of its records marked
+    (:data:`INVALID_MARK`), wherever it is ranked.  Returns copies; the records given are
+    left alone."""
+    labelled = _split_configs(records)
+    marked = {r.method for r in labelled if (r.extra or {}).get("invalid_trials")}
+    return [replace(r, method=f"{r.method} {INVALID_MARK}") if r.method in marked else r for r in labelled]
+
+
+def _split_configs(records: list[JobRecord]) -> list[JobRecord]:
     by_label: dict[str, dict[str, dict]] = {}
     for r in records:
         by_label.setdefault(r.method, {})[config_id(r)] = r.config or {}

@@ -103,6 +103,7 @@ def robustness_markdown(result: dict) -> str:
 def plot_rank_agreement(result: dict, path) -> None:
     """Per split, each method's rank on every lab draw (a line per method across the
     draws): crossing lines are orderings that do not survive another draw."""
+    from ..._manifest import claim
     from ..._plotting import colormap, figure, save_png
 
     splits = list(result["per_split"])
@@ -128,6 +129,6 @@ def plot_rank_agreement(result: dict, path) -> None:
     fig.legend(handles, labels, loc="center right", fontsize=7, frameon=False)
     fig.suptitle(f"rank agreement between lab draws: median Kendall tau {result['median_tau']:.2f}", fontsize=9)
     fig.tight_layout(rect=(0, 0, 1 - 1.3 / fig.get_figwidth(), 1))
-    save_png(fig, path, dpi=110)
+    save_png(fig, claim(path), dpi=110)
 
 

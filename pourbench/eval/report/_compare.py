@@ -24,12 +24,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from os import PathLike
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..metrics import METRICS
-from ..records import job_files, load_records
+from ..records import load_comparison
 from ._report import summary_frame
 
 TOLERANCES = {m.name: m.tolerance for m in METRICS.values()}  # the registry's
@@ -62,6 +63,7 @@ class Comparison:
     # per method label: promise ("exact" / "tolerance"), values, exact, kept (bool)
     methods: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["method", "promise", "n", "exact",
                                                                                  "kept"]))
+    notes: list = field(default_factory=list)  # per folder, the records of another comparison left out
 
     @property
     def reproduces(self) -> bool:
@@ -133,9 +135,14 @@ def _setup_differences(run: pd.DataFrame, ref: pd.DataFrame, run_dir, reference_
 
 def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, common_only: bool = False) -> Comparison:
     """Compare the finished jobs of ``run_dir`` with those of ``reference_dir``
-    (``common_only``: judge only the jobs both hold, for a run of part of the reference)."""
-    run_records = load_records(job_files(run_dir))[0]
-    ref_records = load_records(job_files(reference_dir))[0]
+    (``common_only``: judge only the jobs both hold, for a run of part of the reference).
+    Each folder gives one comparison (:func:`~pourbench.eval.records.load_comparison`:
+    one dataset and version); what either left out is in :attr:`Comparison.notes`,
+    each note led by its folder, the first saying so where both name one folder."""
+    same = Path(run_dir).resolve() == Path(reference_dir).resolve()
+    run_sel = load_comparison(run_dir)
+    ref_sel = run_sel if same else load_comparison(reference_dir)
+    run_records, ref_records = run_sel.records, ref_sel.records
     run, ref = summary_frame(run_records), summary_frame(ref_records)
     # a label's registered method (a run-file variant is labelled by its own name)
     registered = {r.method: (r.config or {}).get("method", r.method) for r in [*ref_records, *run_records]}
@@ -173,5 +180,8 @@ def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, comm
         if native:
             differences.append(f"{', '.join(native)} in {where} ran numpy's AVX-512 kernels (POURBENCH_NATIVE_CPU, "
                                "or numpy loaded before pourbench): the exact promise assumes the AVX2 ones")
+    notes = [f"comparing a folder with itself ({run_dir}): every value matches by construction"] if same else []
+    folders = [(run_dir, run_sel)] + ([] if same else [(reference_dir, ref_sel)])
+    notes += [f"{where}: {text}" for where, sel in folders for text in sel.notes]
     return Comparison(table, sorted(ref_jobs - run_jobs), sorted(run_jobs - ref_jobs), str(reference_dir), common_only,
-                      cells, differences, str(run_dir), methods)
+                      cells, differences, str(run_dir), methods, notes)

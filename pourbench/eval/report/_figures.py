@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..._plotting import subplots
+from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
@@ -40,7 +41,7 @@ def method_colors(methods):
 def _save(fig, path):
     from ..._plotting import save_png
 
-    save_png(fig, path, dpi=150, bbox_inches="tight")
+    save_png(fig, claim(path), dpi=150, bbox_inches="tight")
 
 
 def _hist_axes(ax, rec, color, every_pair: bool = False):
@@ -203,7 +204,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
             p.parent.mkdir(parents=True, exist_ok=True)
             plot_critical_difference(res, p, metric)
             written.append(p)
-    atomic_write_text(out_dir / DIGEST_FILE, records_digest(records) + "\n")
+    atomic_write_text(claim(out_dir / DIGEST_FILE), records_digest(records) + "\n")
     return written
 
 
@@ -269,7 +270,7 @@ def plot_critical_difference(result: dict, path, title: str) -> None:
     ax.set_title(f"{title}: average rank over {result['n_blocks']} (split, fold) blocks, Friedman p = "
                  f"{result['friedman_p']:.2g}", fontsize=9)
     fig.tight_layout()
-    save_png(fig, path, dpi=110)
+    save_png(fig, claim(path), dpi=110)
 
 
 def paper_figures(records: list[JobRecord], out_dir: str | PathLike, method: str = "lstm") -> list[Path]:

@@ -11,10 +11,13 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import DEFAULT_FOLDS, SPLITS
 from ..metrics import METRICS, report_metrics
-from ..records import REFERENCE, JobRecord, config_id, contenders, load_records
+from ...units import PHYSICAL_LIMIT_DEG
+from ..records import (INVALID_MARK, REFERENCE, JobRecord, config_id, contenders, label_by_config,
+                       load_comparison)
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
 from ._verdict import verdict_markdown
@@ -158,15 +161,28 @@ def judge_lines(records: list[JobRecord]) -> list[str]:
     return lines
 
 
+def left_out_lines(notes: Iterable[str]) -> list[str]:
+    """Markdown lines naming the records of the folder that the report left out (another
+    dataset or version, a newer pourbench); none where nothing was."""
+    notes = list(notes)
+    if not notes:
+        return []
+    return ["", "Left out of this report and left in place (never averaged with the records reported):", ""] + [
+        f"- {text}" for text in notes]
+
+
 def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[JobRecord] | None = None,
-                    verdict: dict | None = None) -> str:
+                    verdict: dict | None = None, notes: Iterable[str] = ()) -> str:
     """``report.md``: one table per metric (methods x splits), the per-seed tables, the
     significance section (with ``records``), then the failed jobs; with a ``verdict``
-    rule (``protocols/paper.toml``), the paper's verdicts beside the rule's first."""
+    rule (``protocols/paper.toml``), the paper's verdicts beside the rule's first;
+    ``notes``: what was left out of the folder (:func:`~pourbench.eval.records.load_comparison`)."""
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
                      f"environment {', '.join(sorted(set(df.env)))}")
+    lines += left_out_lines(notes)
+    if len(df):
         lines += judge_lines(records or [])
         lines += other_folds_lines(records or [])
         # no wall time here: a resumed run would overwrite it with its own, and the
@@ -183,7 +199,11 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
                   "same subject, elements and amounts; fresh style and noise), scored as a method: the level no "
                   "method can be asked to beat; a row of every table, never ranked or tested."
                   + ("  `(k of n jobs)`: a cell with failed jobs (listed at the end) averages the k that "
-                     "finished." if short else ""),
+                     "finished." if short else "")
+                  + (f"  `{INVALID_MARK}`: a method with test trials that left the physically possible "
+                     f"(non-finite, or |theta| > {PHYSICAL_LIMIT_DEG:g} deg), each scored as a failed pour "
+                     "(nothing poured, the cup's content spilled); its records list them (extra.invalid_trials)."
+                     if any(r.method.endswith(INVALID_MARK) for r in records or []) else ""),
                   _legend(), ""]
         # the intervals and paired tests every section below uses, computed once
         intervals, tests = {}, {}
@@ -228,15 +248,24 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike], verdict: dict | None = None
-                  ) -> list[JobRecord]:
-    """Write ``summary.csv`` and ``report.md`` from the job files ``paths`` (with the
-    ``verdict`` section where the run's protocol has a rule); returns the finished records."""
-    ok, failed = load_records(paths)
+def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike], verdict: dict | None = None,
+                  dataset_hash: str | None = None, version: str | None = None) -> list[JobRecord]:
+    """Write ``summary.csv`` and ``report.md`` of the results folder ``out_dir`` from the
+    job files ``paths`` (with the ``verdict`` section where the run's protocol has a rule).
+
+    One comparison only (:func:`~pourbench.eval.records.load_comparison`): the records of
+    ``paths`` of ``dataset_hash`` (default: the one ``out_dir/run.toml`` records, a run's
+    own; else the dataset with the most records) and ``version`` (default: its newest not
+    newer than this pourbench), each configuration of a label apart; the report names
+    every record of another comparison among ``paths`` or in the folder.  Returns the
+    finished records reported."""
+    sel = load_comparison(out_dir, paths, dataset_hash, version)
+    labelled = label_by_config(sel.records + sel.failed)
+    ok, failed = [r for r in labelled if r.ok], [r for r in labelled if not r.ok]
     df = summary_frame(ok)
     out_dir = Path(out_dir)
-    atomic_write_text(out_dir / "summary.csv", df.to_csv(index=False))
-    atomic_write_text(out_dir / "report.md", report_markdown(df, failed, ok, verdict))
+    atomic_write_text(claim(out_dir / "summary.csv"), df.to_csv(index=False))
+    atomic_write_text(claim(out_dir / "report.md"), report_markdown(df, failed, ok, verdict, sel.notes))
     return ok
 
 
