@@ -64,3 +64,25 @@ def test_load_records_sorts_ok_from_failed_and_skips_corrupt(tmp_path):
     (tmp_path / "c__ghi789.json").write_text("{not json")
     ok, failed = load_records(sorted(tmp_path.glob("*.json")) + [tmp_path / "missing.json"])
     assert [r.key for r in ok] == ["abc123"] and [r.error for r in failed] == ["boom"]
+
+
+def test_a_method_with_invalid_trials_is_marked_and_still_found_by_the_verdict():
+    """Every record of a label with an invalid trial in any of them is reported as
+    ``label [invalid trials]``; the paper's verdict (which names the method) still finds it."""
+    import dataclasses
+
+    from pourbench.eval.records import INVALID_MARK, label_by_config, reported_label
+    from pourbench.eval.report import verdict_markdown
+    from tests.fakes import fake_record
+
+    spread = [(i - 1000) / 1e5 for i in range(2000)]  # each job's W1-ratio replicates: +- 0.01
+    records = [dataclasses.replace(fake_record(m, "cup", s, w1, [1.0, 2.0, 3.0]),
+                                   extra={"bootstrap": {"w1_ratio": {"replicates": [w1 + d for d in spread]}}})
+               for m, w1 in (("lstm", 0.3), ("dmp", 0.6)) for s in (0, 1)]
+    records[1].extra["invalid_trials"] = ["t2"]  # one lstm seed, one trial
+    labels = [r.method for r in label_by_config(records)]
+    assert labels == [f"lstm {INVALID_MARK}"] * 2 + ["dmp"] * 2
+    assert reported_label(set(labels), "lstm") == f"lstm {INVALID_MARK}" and reported_label(set(labels), "dmp") == "dmp"
+    rule = {"method": "lstm", "success_below": 0.5, "failure_above": 1.0, "paper": {"cup": "success"}}
+    text = "\n".join(verdict_markdown(records, rule))
+    assert f"| lstm {INVALID_MARK} W1-ratio |" in text and "| cup | success | 0.3" in text, text

@@ -232,6 +232,13 @@ def label_by_config(records: list[JobRecord]) -> list[JobRecord]:
     return [replace(r, method=f"{r.method} {INVALID_MARK}") if r.method in marked else r for r in labelled]
 
 
+def reported_label(labels, method: str) -> str:
+    """The label ``method`` is reported under among ``labels`` (its own, or marked with
+    :data:`INVALID_MARK`); ``method`` where neither is there."""
+    marked = f"{method} {INVALID_MARK}"
+    return marked if method not in labels and marked in labels else method
+
+
 def _split_configs(records: list[JobRecord]) -> list[JobRecord]:
     by_label: dict[str, dict[str, dict]] = {}
     for r in records:

@@ -14,7 +14,7 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
-from ..records import REFERENCE, JobRecord, label_by_config
+from ..records import REFERENCE, JobRecord, label_by_config, reported_label
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
@@ -285,6 +285,7 @@ def paper_figures(records: list[JobRecord], out_dir: str | PathLike, method: str
     _seaborn()
     records = label_by_config(records)
     chosen = _first_seed(records)
+    method = reported_label({m for m, _ in chosen}, method)
     others = sorted({m for m, _ in chosen} - {method})
     colors = method_colors([method] + others)
     out_dir = Path(out_dir)

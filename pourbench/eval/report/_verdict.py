@@ -19,7 +19,7 @@ the cell's.
 from __future__ import annotations
 
 from ...data import SPLITS
-from ..records import JobRecord, label_by_config
+from ..records import JobRecord, label_by_config, reported_label
 from ._stats import job_w1_bootstrap, metric_intervals, w1_interval
 
 __all__ = ["VERDICTS", "RULE_VERDICTS", "VERDICT_KEYS", "check_verdict_rule", "verdict_of", "verdict_markdown"]
@@ -75,7 +75,7 @@ def verdict_markdown(records: list[JobRecord], rule: dict) -> list[str]:
     """The report's ``## verdict`` section: per split, the paper's verdict, the paper
     method's W1-ratio with its interval and the rule's verdict, and the other methods'."""
     cells = metric_intervals(label_by_config(records), "w1_ratio")
-    main = rule["method"]
+    main = reported_label({m for m, _ in cells}, rule["method"])
     others = sorted({m for m, _ in cells} - {main})
     splits = [s for s in SPLITS if any(sp == s for _, sp in cells)]
     straddling = rule.get("straddling", "inconclusive")
