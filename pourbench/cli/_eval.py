@@ -15,17 +15,23 @@ from .._manifest import claim
 from .._utils import atomic_path, atomic_write_text
 from ..data import SPLITS
 from ._checks import Interrupted, at_least, name_list, note, writable_dir
-from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, build_config, run_benchmark
+from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, against_config, build_config, run_benchmark
 from ..eval.records import job_files, label_by_config, load_comparison, load_records
 from ..eval.report import compare_results, make_figures, time_breakdown
 
 
 def _cmd_run(args):
-    cfg = build_config(methods=name_list(args.methods, "--methods"), sets=args.set, run_file=args.config,
-                       splits=name_list(args.splits, "--splits"), folds=args.folds, seeds=args.seeds,
-                       preset=args.preset, env=args.env, tune=False if args.no_tune else None,
-                       device=args.device, lab_seed=args.lab_seed, data=args.data, limits=args.limit,
-                       reference=False if args.no_reference else None)
+    options = dict(sets=args.set, splits=name_list(args.splits, "--splits"), folds=args.folds, seeds=args.seeds,
+                   preset=args.preset, env=args.env, tune=False if args.no_tune else None, device=args.device,
+                   lab_seed=args.lab_seed, data=args.data, limits=args.limit,
+                   reference=False if args.no_reference else None)
+    if args.against:
+        if args.config:
+            raise UsageError("--against takes the protocol from the reference's run.toml: leave --config out")
+        writable_dir(args.against, "--against")
+        cfg = against_config(args.against, name_list(args.methods, "--methods"), **options)
+    else:
+        cfg = build_config(methods=name_list(args.methods, "--methods"), run_file=args.config, **options)
     at_least(args.jobs, 1, "--jobs")
     if args.job_timeout is not None and not args.job_timeout > 0:
         raise UsageError(f"--job-timeout must be a positive number of seconds, got {args.job_timeout:g}")
@@ -41,7 +47,8 @@ def _cmd_run(args):
     try:
         report = run_benchmark(cfg, out_dir=out, jobs=args.jobs, backend=args.backend,
                                scheduler=args.scheduler, force=args.force, progress=not args.quiet,
-                               figures_dir=args.figures, reuse=tuple(args.reuse), job_timeout=args.job_timeout)
+                               figures_dir=args.figures, reuse=tuple(args.reuse), job_timeout=args.job_timeout,
+                               against=args.against)
     except KeyboardInterrupt:
         n = len(load_records(job_files(out))[0]) if Path(out).is_dir() else 0
         raise Interrupted(f"{n} finished job(s) are kept in {out}; run again to resume") from None
@@ -182,7 +189,12 @@ def _cmd_docs(args):
 def add_eval_commands(sub) -> None:
     r = sub.add_parser("run", help="run the benchmark (resumes; see README)",
                        description="Run (or resume) the benchmark: every method x split x fold x seed.")
-    r.add_argument("--methods", help="comma-separated method names or run-file variants (default: every built-in)")
+    r.add_argument("--methods", help="comma-separated method names, run-file variants or package.module:Class paths "
+                                     "(default: every built-in)")
+    r.add_argument("--against", metavar="RESULTS_DIR",
+                   help="run the new --methods beside a reference results folder (e.g. results/default): its "
+                        "run.toml's protocol and methods, their records referred to, never recomputed; the report "
+                        "ranks the new methods among them")
     r.add_argument("--splits", help=f"comma-separated, from {', '.join(SPLITS)} (default: all seven)")
     r.add_argument("--folds", default=None,
                    help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice; "

@@ -20,7 +20,8 @@ from ._base import (TAG_DEFAULTS, Contexts, NotFittedError, OpenLoopGenerator, T
                     clone, is_fitted)
 from ._registry import (BUILTINS, NOT_IN_DEFAULT_RUN, MethodInfo, UnknownMethodError, available_methods,
                         builtin_class_modules, default_methods, get_method, get_method_class, is_builtin,
-                        method_code_identity, method_infos, registry_report)
+                        is_import_path, method_code_identity, method_infos, register_class, registered_class,
+                        registry_report)
 from ._rollout import Rollout, RolloutError, rollout
 from ._validation import HasMethods, Interval, InvalidParameterError, Options, Table, check_data_bound, validate_params
 
@@ -53,7 +54,9 @@ __all__ = [
     "Interval", "Options", "HasMethods", "Table", "InvalidParameterError", "validate_params", "check_data_bound",
     # the registry
     "BUILTINS", "NOT_IN_DEFAULT_RUN", "MethodInfo", "UnknownMethodError", "available_methods", "default_methods",
-    "get_method", "get_method_class", "is_builtin", "method_code_identity", "method_infos", "registry_report",
+    "get_method", "get_method_class", "is_builtin", "is_import_path", "register_class", "registered_class",
+    "method_code_identity",
+    "method_infos", "registry_report",
     *_LAZY,
 ]
 

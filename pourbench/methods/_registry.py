@@ -98,12 +98,71 @@ def method_infos(load: bool = False) -> list[MethodInfo]:
 
 
 def available_methods() -> list[str]:
-    """Names of the built-in and plugin methods that can be asked for (not imported)."""
+    """Names of the built-in, plugin and registered (:func:`register_class`) methods that
+    can be asked for (not imported).  Any ``module:Class`` import path can be asked for too."""
     plugins, _ = _plugin_entries()
-    return list(BUILTINS) + sorted(plugins)
+    return list(BUILTINS) + sorted(plugins) + sorted(set(_REGISTERED) - set(BUILTINS) - set(plugins))
+
+
+#: classes given to this process by name (``run_benchmark(methods={"mine": MyGenerator})``):
+#: a class of a script or notebook, with the checks an entry point's class gets
+_REGISTERED: dict[str, type] = {}
+
+
+def is_import_path(name: str) -> bool:
+    """Whether ``name`` reads as ``package.module:Class`` (a class asked for by where it lives)."""
+    module, colon, attr = name.partition(":")
+    return bool(colon and module and attr) and all(p.isidentifier() for p in module.split(".") + attr.split("."))
+
+
+def _checked_class(obj, where: str) -> type:
+    from ._base import TrajectoryGenerator
+
+    if not (isinstance(obj, type) and issubclass(obj, TrajectoryGenerator)):
+        raise TypeError(f"{where} is {obj!r}, not a subclass of pourbench.methods.TrajectoryGenerator")
+    if not isinstance(getattr(obj, "name", None), str) or obj.name in ("", "base"):
+        raise TypeError(f"{where}: {obj.__name__} must set a class attribute `name` (the label results are "
+                        "reported under)")
+    return obj
+
+
+def register_class(name: str, cls: type) -> str:
+    """Make ``cls`` (a :class:`~pourbench.methods.TrajectoryGenerator` subclass) the method
+    ``name`` in this process; a built-in's or a plugin's name is refused.  Returns ``name``."""
+    _checked_class(cls, f"method {name!r}")
+    plugins, _ = _plugin_entries()
+    if name in BUILTINS or name in plugins:
+        raise ValueError(f"the name {name!r} belongs to a {'built-in' if name in BUILTINS else 'plugin'} method; "
+                         "give the class another name")
+    _REGISTERED[name] = cls
+    return name
+
+
+def registered_class(name: str) -> type | None:
+    """The class registered in this process under ``name`` (:func:`register_class`), else None."""
+    return _REGISTERED.get(name)
+
+
+@functools.cache
+def _import_path_class(target: str) -> type:
+    module, _, attr = target.partition(":")
+    try:
+        obj = importlib.import_module(module)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except Exception as exc:
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        raise ImportError(f"cannot import the method {target}: {last}") from None
+    return _checked_class(obj, target)
 
 
 def get_method_class(name: str) -> type:
+    """The class of method ``name``: a built-in, a plugin's entry point, a class registered
+    in this process, or a ``package.module:Class`` import path."""
+    if name in _REGISTERED:
+        return _REGISTERED[name]
+    if is_import_path(name) and name not in BUILTINS:
+        return _import_path_class(name)
     if name in BUILTINS:
         info = MethodInfo(name, BUILTINS[name], "built-in")
     else:
@@ -149,7 +208,8 @@ def method_code_identity(name: str) -> dict:
         return {}
     cls = get_method_class(name)
     plugins, _ = _plugin_entries()
-    ident = {"origin": plugins[name].origin if name in plugins else "not installed"}
+    ident = {"origin": plugins[name].origin if name in plugins else
+             "registered in the process" if name in _REGISTERED else "import path"}
     module = sys.modules.get(cls.__module__)
     source = getattr(module, "__file__", None)
     if cls.__module__ == "__main__" or not source:

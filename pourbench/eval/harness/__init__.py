@@ -3,16 +3,19 @@ validation that tunes every method the same way, and robustness over lab draws.
 
 Modules: ``_tuning`` (the inner validation) <- ``_plan`` (folds, jobs and their keys, the
 schedule; reads the methods' tags); ``_judge`` (where closed loop is judged: the physics or
-the shared learned ``frc``) <- ``_jobs`` (one job, the shared caches) <- ``_run``
-(a whole run: dataset, resume, executors, outputs) <- ``_robustness``; ``_runfile`` (the
-checked request of a run: :class:`RunConfig`).
+the shared learned ``frc``) <- ``_jobs`` (one job under supervision, the shared caches) <-
+``_executors`` (this process, loky workers or Dask; the progress bar) <- ``_run`` (a whole
+run: dataset, resume, outputs) <- ``_robustness``; ``_runfile`` (the checked request of a
+run: :class:`RunConfig`) <- ``_against`` (a new method beside a reference folder).
 """
 
+from ._against import against_config, check_reference, reference_labels
 from ._jobs import JobTimeout, MethodInterrupt, demo_dtw_matrix, run_job, tuned_params
 from ._judge import JUDGE_SEED, force_model, judge_environment, resolve_env
 from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_jobs, runnable_folds, spread_folds
 from ._robustness import run_robustness
-from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark, running_jobs_bar
+from ._executors import running_jobs_bar
+from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark
 from ._runfile import ENVS, RunConfig, UsageError, build_config, parse_value, read_run_file
 from ._tuning import (HORIZON_S, TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, horizon_steps, inner_fold,
                       inner_split, select_checkpoint, tune, validation_scores)
@@ -24,5 +27,6 @@ __all__ = [
     "tune", "candidates", "choose", "inner_fold", "inner_split", "validation_scores", "select_checkpoint",
     "TUNING_BUDGET", "TUNING_SEED", "Validation", "HORIZON_S", "horizon_steps",
     "JUDGE_SEED", "resolve_env", "force_model", "judge_environment",
-    "run_robustness", "running_jobs_bar", "JobTimeout", "MethodInterrupt",
+    "run_robustness", "running_jobs_bar", "against_config", "check_reference", "reference_labels", "JobTimeout",
+    "MethodInterrupt",
 ]

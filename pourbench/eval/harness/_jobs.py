@@ -27,7 +27,7 @@ from ... import __version__
 from ..._cpu import cpu_paths
 from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
 from ...data import PourDataset, load, split
-from ...methods import get_method, get_method_class, rollout
+from ...methods import get_method, get_method_class, register_class, rollout
 from ..metrics import (N_BOOT, dtw_matrix, h2_distances, h2_every_pair, has_ground_truth, histogram, matrix_scores,
                        not_available, out_of_range, outcome, resample_counts, resample_key, rollout_ending, summarise,
                        units, w1_ratio_replicates)
@@ -318,6 +318,8 @@ def _fill_record(spec: JobSpec, record: JobRecord) -> None:
     every phase's failure must end in the same failed record rather than a traceback.
     """
     _configure_worker(spec.threads)
+    if spec.method_class is not None:  # a script's or notebook's class, known here by what the run sent
+        register_class(spec.method, spec.method_class)
     ds = _dataset(spec.dataset_path)
     ground_truth = has_ground_truth(ds)
     train, test = split(ds, spec.split, spec.fold)

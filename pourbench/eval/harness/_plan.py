@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ... import __version__
 from ...data import DEFAULT_FOLDS, PourDataError, PourDataset, default_fold, folds, split
-from ...methods import get_method, get_method_class, is_builtin, method_code_identity
+from ...methods import get_method, get_method_class, is_builtin, method_code_identity, registered_class
 from ._judge import JUDGE_SEED
 from ._reference import REFERENCE, DemonstratedAgain, can_demonstrate_again, method_class
 from ._tuning import HORIZON_S, TUNING_BUDGET, candidates
@@ -49,6 +49,7 @@ class JobSpec:
     label: str = ""
     horizon_s: float = HORIZON_S  # how long a rollout may run (the protocol's constant)
     timeout_s: float | None = None  # --job-timeout: supervision, not identity (never in the key)
+    method_class: type | None = None  # a class registered in the run's process, carried to its workers
 
     @property
     def name(self) -> str:
@@ -187,7 +188,8 @@ def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: 
                 for seed in range(n_seeds):
                     specs.append(JobSpec(name, params, method_config, sp, tuple(fold), seed, config.env,
                                          config.preset, str(dataset_path), dataset_hash, str(out_dir), threads,
-                                         config.tune, label if label != name else "", config.horizon_s))
+                                         config.tune, label if label != name else "", config.horizon_s,
+                                         method_class=registered_class(name)))
     if config.reference and can_demonstrate_again(dataset):
         # the human reference: every test trial demonstrated again, one redo per seed
         for sp in config.splits:

@@ -3,11 +3,9 @@ cluster, and the outputs; resumable, and never mixing results of another config.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import logging
 import os
-import threading
 import time
 from dataclasses import dataclass, field
 from os import PathLike
@@ -17,10 +15,12 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text, is_leftover_temporary
 from ...data import PourDataError, PourDataset, data_notes, load, save, split, training_notes
 from ...lab import lab_fingerprint, synthetic_dataset
-from ...methods import is_builtin
+from ...methods import is_builtin, register_class
+from ._against import against_config, check_reference, reference_labels
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
-from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, record_death, register_dataset, run_job, running_marker
+from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, register_dataset
+from ._executors import execute, finished, running_jobs_bar
 from ._judge import resolve_env
 from ._reference import REFERENCE
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
@@ -91,20 +91,14 @@ def materialise_dataset(out: Path, data: str | PathLike | None, data_seed: int =
     return ds_path, load(ds_path, limits=limits)
 
 
-def _finished(path: Path) -> bool:
-    try:
-        return read_job(path).ok
-    except ValueError:
-        return False
-
-
-def _triage(specs, force: bool, reuse: tuple, report: RunReport) -> tuple[list, list]:
+def _triage(specs, force: bool, reuse: tuple, report: RunReport, reference_only=frozenset()) -> tuple[list, list]:
     """Which jobs to compute (``pending``) and every record path of the run (``paths``):
     a finished record in this folder or in a ``reuse`` folder is taken; a corrupt one is
     named, removed and recomputed; ``force`` recomputes everything.  A record of a newer
     schema or pourbench version than this one is not corrupt, only unreadable here: it is
     never removed or overwritten (``force`` neither), its job is left out of the run, and
-    a note (``report.notes``) names both."""
+    a note (``report.notes``) names both.  A job of a label in ``reference_only`` (``--against``:
+    the reference's methods) is taken from ``reuse`` or left out with a note, never computed."""
     from ..records import NewerRecordError, is_newer_version
 
     pending, paths = [], []
@@ -135,10 +129,15 @@ def _triage(specs, force: bool, reuse: tuple, report: RunReport) -> tuple[list, 
             paths.append(spec.path)
             continue
         other = None if force else next((Path(d) / "jobs" / spec.path.name for d in reuse
-                                         if _finished(Path(d) / "jobs" / spec.path.name)), None)
+                                         if finished(Path(d) / "jobs" / spec.path.name)), None)
         if other is not None:
             report.reused.append(str(other))
             paths.append(other)
+            continue
+        if spec.name in reference_only:
+            report.notes.append(f"{spec.name} / {spec.split} / {'-'.join(spec.fold)} / seed {spec.seed} has no "
+                                f"finished record in {', '.join(map(str, reuse))}: left out (only the new methods' "
+                                "jobs are computed)")
             continue
         pending.append(spec)
         paths.append(spec.path)
@@ -149,7 +148,8 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
                   out_dir: str | PathLike | None = None, jobs: int = 1, backend: str = "loky",
                   scheduler: str | None = None, force: bool = False, progress: bool = True,
                   data_seed: int | None = None, figures_dir: str | PathLike | None = None,
-                  reuse: tuple = (), job_timeout: float | None = None) -> RunReport:
+                  reuse: tuple = (), job_timeout: float | None = None, methods: dict | None = None,
+                  against: str | PathLike | None = None) -> RunReport:
     """Run (or resume) the benchmark ``config`` asks for (default: :class:`RunConfig`'s
     defaults, every built-in on every split); see ``pourbench run --help``.
 
@@ -167,9 +167,25 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     job is ended and recorded as failed (``JobTimeout``; loky backend).  A run with a
     method that is not built in runs its jobs in worker processes even with ``jobs=1``, so
     that a method that ends its process ends only its job.
-    """
 
-    config = config if config is not None else RunConfig()
+    ``methods``: name -> class of methods that are neither built in nor installed (a class of
+    a script or notebook), run under that name with the checks an entry point's class gets
+    (added to ``config``'s methods; without a ``config``, they alone).  ``against``: a
+    reference results folder (:mod:`~pourbench.eval.harness._against`): its methods'
+    records are referred to and never computed, only the new methods' jobs run; without a
+    ``config``, its protocol (:func:`~pourbench.eval.harness.against_config`).
+    """
+    for name, cls in (methods or {}).items():
+        register_class(name, cls)
+    reference_only = frozenset()
+    if against is not None:
+        reference_only = frozenset(reference_labels(against))
+        reuse = (*reuse, str(against))
+        config = config if config is not None else against_config(against, list(methods or {}))
+    if config is None:
+        config = RunConfig(methods=list(methods)) if methods else RunConfig()
+    elif methods:
+        config = dataclasses.replace(config, methods=list(dict.fromkeys([*config.methods, *methods])))
     config.check()
     t0 = time.perf_counter()
     phases = {}
@@ -180,6 +196,8 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     ds_path, ds = materialise_dataset(out, data, data_seed, config.data_limits())
     phases["dataset_s"] = time.perf_counter() - t0
     dataset_hash = ds.content_hash()
+    if against is not None:
+        check_reference(against, dataset_hash)
     if config.data_hash is not None and data is not None and config.data_hash != dataset_hash:
         log.warning("the run file recorded dataset hash %s for %s; it now has %s (the data changed)",
                     config.data_hash, data, dataset_hash)
@@ -200,7 +218,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
         if is_leftover_temporary(leftover):
             leftover.unlink(missing_ok=True)
-    pending, paths = _triage(specs, force, reuse, report)
+    pending, paths = _triage(specs, force, reuse, report, reference_only)
     # h1 once per (split, fold), with every core, before the jobs fan out
     t1 = time.perf_counter()
     for sp, fold in sorted({(s.split, s.fold) for s in pending}):
@@ -213,7 +231,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
         by_path = {str(s.path): s for s in pending}
         busy = []
         for wait, batch in ((False, longest_first(pending, ds)), (True, busy)):
-            for res in _execute(batch, jobs, backend, scheduler, wait, isolate):
+            for res in execute(batch, jobs, backend, scheduler, wait, isolate):
                 if res["status"] == "busy":
                     busy.append(by_path[res["path"]])
                     continue
@@ -233,44 +251,6 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     report.wall_s = time.perf_counter() - t0
     report.phases = phases
     return report
-
-
-def _short_job_name(marker: Path) -> str:
-    """``lstm__cup__c1__s0__<key>.running`` as ``lstm cup s0``."""
-    parts = marker.name.split("__")
-    return " ".join(parts[:2] + parts[3:4]) if len(parts) >= 4 else marker.stem
-
-
-@contextlib.contextmanager
-def running_jobs_bar(out: Path, total: int, progress: bool, poll_s: float = 1.0):
-    """The jobs' progress bar, naming the jobs running now (their running markers in
-    ``OUT/locks/``, listed every ``poll_s`` by a daemon thread: one directory listing a
-    second, whichever process runs the jobs)."""
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=total, desc="jobs", disable=not progress, unit="job")
-    done = threading.Event()
-
-    def watch():
-        shown = None
-        while not done.wait(poll_s):
-            names = sorted(_short_job_name(m) for m in (out / "locks").glob("*.running"))
-            text = ("running: " + ", ".join(names[:4]) + (f" +{len(names) - 4}" if len(names) > 4 else "")
-                    if names else "")
-            if text != shown:
-                bar.set_postfix_str(text)
-                shown = text
-
-    watcher = threading.Thread(target=watch, name="pourbench-progress", daemon=True)
-    if progress:
-        watcher.start()
-    try:
-        yield bar
-    finally:
-        done.set()
-        if progress:
-            watcher.join()
-        bar.close()
 
 
 def job_threads(jobs: int) -> int:
@@ -298,115 +278,3 @@ def _check_dataset(ds, splits, fold_mode) -> list:
         for fold in kept:
             notes += training_notes(split(ds, sp, fold)[0], sp, fold)
     return notes
-
-
-
-def _execute(specs, jobs, backend, scheduler, wait=True, isolate=False):
-    """The jobs' statuses as they finish.  ``isolate``: even with ``jobs=1`` the jobs run in
-    a worker process, so that a method that ends its process ends only its job."""
-    if not specs:
-        return
-    if backend == "dask":
-        yield from _execute_dask(specs, jobs, scheduler, wait)
-        return
-    if backend != "loky":
-        raise ValueError(f"unknown backend {backend!r} (loky or dask)")
-    if jobs == 1 and not isolate:
-        for s in specs:
-            yield run_job(s, wait)
-        return
-    yield from _execute_loky(specs, jobs, wait)
-
-
-def _ended_for_timeout(spec):
-    """The status of a job whose worker ended itself past ``--job-timeout`` (its failed
-    record written, its marker saying so), else None."""
-    marker = running_marker(spec)
-    try:
-        if marker.read_text() != "timeout":
-            return None
-    except FileNotFoundError:
-        return None
-    marker.unlink()
-    return {"path": str(spec.path), "status": "failed", "error": read_job(spec.path).error}
-
-
-def _alone(specs, wait):
-    """Each job in turn on one loky worker; one that kills its worker gets a failed record
-    naming the death (or the timeout its worker ended it for), and the next job gets a new
-    worker."""
-    from joblib.externals.loky import get_reusable_executor
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
-
-    for s in specs:
-        try:
-            yield get_reusable_executor(max_workers=1).submit(run_job, s, wait).result()
-        except TerminatedWorkerError as exc:
-            timed_out = _ended_for_timeout(s)
-            if timed_out is not None:
-                yield timed_out
-                continue
-            codes = str(exc).split("The exit codes of the workers are", 1)[-1].strip().split("\n")[0].strip(" .")
-            yield record_death(s, f"exit codes {codes}" if codes else "killed")
-
-
-def _execute_loky(specs, jobs, wait=True):
-    """The jobs on ``jobs`` loky workers, surviving a worker that dies (a method that calls
-    ``os._exit``, a signal, the OOM killer): the jobs it was running are those whose
-    :func:`~pourbench.eval.harness._jobs.running_marker` is left; each is run again alone
-    (:func:`_alone`), then the pool goes on with the rest.  Nothing is rerun that
-    finished.  ``jobs=1`` (a run with a method that is not built in) runs each job alone."""
-    from joblib import Parallel, delayed
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
-
-    if jobs == 1:
-        yield from _alone(specs, wait)
-        return
-    pending = list(specs)
-    while pending:
-        seen = set()
-        try:
-            for res in Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(
-                    delayed(run_job)(s, wait) for s in pending):
-                seen.add(res["path"])
-                yield res
-            return
-        except TerminatedWorkerError:
-            pass
-        rest = []
-        for s in pending:
-            if str(s.path) in seen:
-                continue
-            if _finished(s.path):  # done, its result lost with the pool
-                yield {"path": str(s.path), "status": "ok", "error": None}
-            else:
-                rest.append(s)
-        for s in list(rest):
-            timed_out = _ended_for_timeout(s)
-            if timed_out is not None:
-                rest.remove(s)
-                yield timed_out
-        # the jobs running when the worker died (every job left, if none says so)
-        suspects = [s for s in rest if running_marker(s).exists()] or rest
-        yield from _alone(suspects, wait)
-        pending = [s for s in rest if s not in suspects]
-
-
-
-def _execute_dask(specs, jobs, scheduler, wait=True):
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    try:
-        futures = client.map(run_job, specs, wait=wait, pure=False)
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()

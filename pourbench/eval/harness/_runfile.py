@@ -52,7 +52,7 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ...methods import (BUILTINS, PRESETS, InvalidParameterError, available_methods, default_methods,
-                        get_method_class)
+                        get_method_class, is_import_path)
 from ._tuning import HORIZON_S
 
 FOLD_MODES = ("default", "all")
@@ -109,7 +109,7 @@ class RunConfig:
                 except ImportError as exc:
                     raise UsageError(f"method {base!r} (a plugin) cannot be imported: {exc}") from None
         for label, base in self.variants.items():
-            _check_choice("method", base, known)
+            _check_method(base, known)
             if label in known:
                 raise UsageError(f"variant {label!r} ({base}) may not take the name of the method {label!r}; "
                                  "give it a name of its own, e.g. [methods." + f"{base}-custom]")
@@ -301,6 +301,34 @@ def _check_choice(what, value, accepted):
         raise UsageError(f"unknown {what} {value!r}; accepted: {', '.join(map(str, accepted))}")
 
 
+def _check_method(base, known):
+    """A method a label may run: a known name, or a ``package.module:Class`` that imports
+    to a generator class (imported now, not inside a job)."""
+    if not is_import_path(base) or base in known:
+        _check_choice("method", base, known)
+        return
+    try:
+        get_method_class(base)
+    except (ImportError, TypeError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _import_path_labels(labels: list, variants: dict) -> list:
+    """Each ``package.module:Class`` among ``labels`` as a variant labelled with the class's
+    ``name`` (results are filed and reported under it); ``variants`` is updated."""
+    out = []
+    for label in labels:
+        if label not in variants and is_import_path(label):
+            _check_method(label, ())
+            name = get_method_class(label).name
+            if name in BUILTINS:
+                raise UsageError(f"{label}: its name {name!r} is a built-in method's; give the class another name")
+            variants[name] = label
+            label = name
+        out.append(label)
+    return out
+
+
 def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, seeds=None, preset=None,
                  env=None, tune=None, device=None, lab_seed=None, data=None, limits=(), reference=None) -> RunConfig:
     """Combine a run file and command-line values (the latter win) and check everything.
@@ -332,11 +360,12 @@ def build_config(methods=None, sets=(), run_file=None, splits=None, folds=None, 
     for label, spec in file_methods.items():
         spec = dict(spec)
         base = spec.pop("method", label)
-        _check_choice("method", base, known)
+        _check_method(base, known)
         if base != label:
             variants[label] = base
         params[label] = spec
     labels = list(methods) if methods else (list(file_methods) or list(default_methods()))
+    labels = _import_path_labels(labels, variants)
     for label in labels:
         if label not in variants:
             _check_choice("method", label, sorted(set(known) | set(variants)))
