@@ -165,9 +165,24 @@ def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None 
         assert not unknown, f"{name}: {what} names parameters it does not have: {unknown}"
     unknown = sorted(set(cls._parameter_constraints) - params)
     assert not unknown, f"{name}: _parameter_constraints names parameters it does not have: {unknown}"
+    from .eval.harness import TUNING_BUDGET  # the protocol's, defined once
+
+    space = cls.search_space()
+    assert len(space) <= TUNING_BUDGET, \
+        f"{name}: search_space() has {len(space)} entries; the inner validation searches the first {TUNING_BUDGET}"
+    defaults = type(generator)().get_params() if _all_defaulted(cls) else None
+    off = sorted(k for k, v in space[0].items() if defaults is not None and not _same(defaults[k], v))
+    assert not off, (f"{name}: search_space()[0] must be the defaults' configuration (the tuning's fallback); "
+                     f"it sets {', '.join(f'{k}={space[0][k]!r} (default {defaults[k]!r})' for k in off)}")
     if tags["checkpoint_selection"]:
         assert callable(getattr(generator, "use_checkpoint", None)), \
             f"{name}: tagged checkpoint_selection but has no use_checkpoint(i)"
+
+
+def _all_defaulted(cls) -> bool:
+    """Whether every ``__init__`` argument of ``cls`` has a default."""
+    return all(p.default is not p.empty for p in inspect.signature(cls.__init__).parameters.values()
+               if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD))
 
 
 def check_no_work_in_init(generator: TrajectoryGenerator, dataset: PourDataset | None = None) -> None:
@@ -387,13 +402,18 @@ CHECKS = (check_interface, check_no_work_in_init, check_get_set_params, check_un
 
 
 def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset | None = None) -> dict:
-    """Run every check in :data:`CHECKS` on ``generator`` (an instance, or a class with
-    default parameters); raise one ``AssertionError`` listing every failure.
+    """Run every check in :data:`CHECKS` on ``generator`` (an instance; or a class, checked
+    with each of its :meth:`get_test_params` sets); raise one ``AssertionError`` listing
+    every failure.
 
-    Returns what the rollout check measured (``stopped``, ``n``, ``mean_length``).
+    Returns what the rollout check measured (``stopped``, ``n``, ``mean_length``; a class:
+    its last parameter set's).
     """
-    if isinstance(generator, type):
-        generator = generator()
+    if isinstance(generator, type):  # every parameter set it declares for the checks
+        out = {}
+        for params in generator.get_test_params():
+            out = check_generator(generator(**params), dataset)
+        return out
     failures, measured = [], {}
     for check in CHECKS:
         try:
@@ -412,11 +432,14 @@ def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset 
     return measured
 
 
-def parametrize_with_checks(generators: Sequence[TrajectoryGenerator], checks: Sequence[Callable] = CHECKS):
+def parametrize_with_checks(generators: Sequence[TrajectoryGenerator | type], checks: Sequence[Callable] = CHECKS):
     """A ``pytest.mark.parametrize`` over (generator, check): one test id per method and check,
-    e.g. ``dmp-check_fit_idempotent``.  Generators are given as unfitted instances."""
+    e.g. ``dmp-check_fit_idempotent``.  Generators are given as unfitted instances, or as
+    classes: a class stands for one instance per :meth:`get_test_params` set."""
     import pytest
 
+    generators = [g(**p) if isinstance(g, type) else g for g in generators
+                  for p in (g.get_test_params() if isinstance(g, type) else [None])]
     names = [_name(g) for g in generators]
     ids_for = {}
     for i, n in enumerate(names):

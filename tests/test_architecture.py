@@ -195,3 +195,61 @@ def test_every_name_imported_from_pourbench_exists(folder):
                     except ImportError:
                         missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.module}.{alias.name}")
     assert not missing, "\n".join(missing)
+
+
+def _design_map(text: str) -> dict:
+    """The module map of docs/design.md section 2.1: package -> its text (the entry and its
+    continuation lines), from the fenced block."""
+    block = text.split("### 2.1", 1)[1].split("```", 2)[1]
+    entries, current = {}, None
+    for line in block.splitlines()[2:]:  # after "pourbench/"
+        stripped = line.strip()
+        head = line[:17].strip()
+        if line.startswith("  ") and head and not line.startswith(" " * 17):
+            current = head.rstrip("/")
+            entries[current] = line[17:]
+        elif current is not None:
+            entries[current] += " " + stripped
+    return entries
+
+
+def _arrows(entries: dict) -> list[tuple[str, str]]:
+    """Every (imported, importer) pair the map's ``a <- b`` arrows claim, as module names:
+    ``a, b <- c`` claims that ``c`` imports ``a`` and ``b``; descriptions in parentheses
+    and words that are not module names are left out; chains are separated by ``;``."""
+    import re
+
+    package_of = {"sim": "pourbench.sim", "data": "pourbench.data", "lab": "pourbench.lab",
+                  "methods": "pourbench.methods", "metrics": "pourbench.eval.metrics",
+                  "records": "pourbench.eval.records", "report": "pourbench.eval.report",
+                  "harness": "pourbench.eval.harness", "card": "pourbench.eval.card", "cli": "pourbench.cli"}
+    pairs = []
+    for package, text in entries.items():
+        if package not in package_of:
+            continue
+        while re.search(r"\([^()]*\)", text):
+            text = re.sub(r"\([^()]*\)", "", text)
+        for chain in text.split(";"):
+            groups = [[f"{package_of[package]}.{w}" for w in re.findall(r"(?<![\w/])(_[a-z0-9_]+)(?![\w/])", g)]
+                      for g in chain.split("<-")]
+            for left, right in zip(groups, groups[1:]):
+                pairs += [(a, b) for a in left for b in right]
+    return pairs
+
+
+def test_every_arrow_of_the_design_map_is_an_import():
+    """docs/design.md's module map: each ``a <- b`` is an import of ``a`` by ``b`` (counting
+    imports inside functions), so the map cannot claim a dependency the code lacks."""
+    graph = _graph()
+    arrows = _arrows(_design_map((ROOT / "docs" / "design.md").read_text()))
+    assert len(arrows) >= 30
+    unknown = sorted({m for pair in arrows for m in pair if m not in graph})
+    assert not unknown, f"the map names modules that do not exist: {unknown}"
+    false = [f"{a} <- {b}" for a, b in arrows if a not in graph[b]]
+    assert not false, "arrows of docs/design.md 2.1 that are not imports:\n" + "\n".join(false)
+
+
+def test_the_arrow_check_can_fail():
+    entries = _design_map("### 2.1\n```\npourbench/\n  sim/           _env (x, y) <- _geometry\n```\n")
+    assert _arrows(entries) == [("pourbench.sim._env", "pourbench.sim._geometry")]
+    assert "pourbench.sim._env" not in _graph()["pourbench.sim._geometry"]  # so the test above would fail on it

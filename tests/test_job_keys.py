@@ -24,7 +24,7 @@ def test_the_built_ins_keep_the_committed_keys(default_dataset):
     assert method_code_identity("mean") == {}
 
 
-def _plugin(site: Path, version: str, scale: float) -> None:
+def _plugin(site: Path, version: str, scale: float, class_name: str = "edited") -> None:
     """An installed-looking plugin ``edited`` (a dist-info on ``sys.path``), whose omega is ``scale``."""
     for old in site.glob("*.dist-info"):
         for f in old.iterdir():
@@ -38,7 +38,7 @@ def _plugin(site: Path, version: str, scale: float) -> None:
     (site / "edited_plugin" / "__init__.py").write_text("from ._core import Plugin\n")
     (site / "edited_plugin" / "_core.py").write_text(
         "import numpy as np\nfrom pourbench.methods import TrajectoryGenerator\n\n\n"
-        f"class Plugin(TrajectoryGenerator):\n    name = 'edited'\n    SCALE = {scale!r}\n\n"
+        f"class Plugin(TrajectoryGenerator):\n    name = {class_name!r}\n    SCALE = {scale!r}\n\n"
         "    def fit(self, train, seed=0):\n        self.fitted_ = True\n        return self\n\n"
         "    def reset(self, contexts):\n        self.n = contexts.n\n\n"
         "    def step(self, theta, f):\n        return np.full(self.n, self.SCALE), np.ones(self.n, bool)\n")
@@ -104,3 +104,19 @@ def test_the_parameters_given_count_where_get_params_leaves_them_out(small_datas
         keys[scale] = spec.key()
         assert spec.config["params"] == {"scale": scale}
     assert keys[1.0] != keys[3.0]
+
+
+def test_an_entry_point_named_unlike_its_class_is_refused(tmp_path, monkeypatch):
+    import pytest
+
+    from pourbench.methods import get_method_class
+
+    site = tmp_path / "site"
+    site.mkdir()
+    monkeypatch.syspath_prepend(str(site))
+    _plugin(site, "0.0.1", 1.0, class_name="other")
+    importlib.invalidate_caches()
+    with pytest.raises(ImportError, match="refused: the entry point 'edited' .* names a class whose `name` is 'other'"):
+        get_method_class("edited")
+    sys.modules.pop("edited_plugin", None)
+    sys.modules.pop("edited_plugin._core", None)

@@ -9,7 +9,7 @@ import torch
 
 from pourbench.lab import simulate_lab
 from pourbench.methods import available_methods, get_method, method_infos, rollout
-from pourbench.methods import LSTMGenerator
+from pourbench.methods import LSTMGenerator, MeanGenerator
 from pourbench.sim import PhysicsEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,3 +132,40 @@ def test_check_generator_fails_each_misbehaving_class(fake, fragment):
     with pytest.raises(AssertionError) as err:
         check_generator(getattr(fakes, fake)())
     assert fragment in str(err.value), str(err.value)
+
+
+class _FiveCandidates(MeanGenerator):
+    name = "fivecandidates"
+
+    @classmethod
+    def search_space(cls):
+        return [{}] * 5
+
+
+class _TunedFirst(MeanGenerator):
+    name = "tunedfirst"
+
+    @classmethod
+    def search_space(cls):
+        return [{"barycenter": True}, {"barycenter": False}]
+
+
+class _BadSecondSet(MeanGenerator):
+    name = "badsecondset"
+
+    @classmethod
+    def get_test_params(cls):
+        return [{}, {"barycenter": "yes"}]  # not a bool: its fit refuses it
+
+
+def test_check_generator_holds_the_search_space_and_runs_every_test_parameter_set():
+    from pourbench.testing import check_generator, check_interface
+
+    with pytest.raises(AssertionError, match="search_space.. has 5 entries; the inner validation searches the first 4"):
+        check_interface(_FiveCandidates())
+    with pytest.raises(AssertionError, match=r"search_space\(\)\[0\] must be the defaults' .* barycenter=True "
+                                             r"\(default False\)"):
+        check_interface(_TunedFirst())
+    check_generator(_BadSecondSet())  # the instance: its own (default) parameters only
+    with pytest.raises(AssertionError, match="badsecondset failed"):
+        check_generator(_BadSecondSet)  # the class: every set of get_test_params

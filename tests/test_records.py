@@ -82,6 +82,7 @@ def test_a_method_with_invalid_trials_is_marked_and_still_found_by_the_verdict()
     records[1].extra["invalid_trials"] = ["t2"]  # one lstm seed, one trial
     labels = [r.method for r in label_by_config(records)]
     assert labels == [f"lstm {INVALID_MARK}"] * 2 + ["dmp"] * 2
+    assert [r.method for r in label_by_config(label_by_config(records))] == labels  # labelled once, marked once
     assert reported_label(set(labels), "lstm") == f"lstm {INVALID_MARK}" and reported_label(set(labels), "dmp") == "dmp"
     rule = {"method": "lstm", "success_below": 0.5, "failure_above": 1.0, "paper": {"cup": "success"}}
     text = "\n".join(verdict_markdown(records, rule))

@@ -16,8 +16,8 @@ resolved on first use.
 
 import importlib
 
-from ._base import (TAG_DEFAULTS, Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator, check_is_fitted,
-                    clone, is_fitted)
+from ._base import (TAG_DEFAULTS, TAGS, Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator,
+                    check_is_fitted, clone, is_fitted, tags_table)
 from ._registry import (BUILTINS, NOT_IN_DEFAULT_RUN, MethodInfo, UnknownMethodError, available_methods,
                         builtin_class_modules, default_methods, get_method, get_method_class, is_builtin,
                         is_import_path, method_code_identity, method_infos, register_class, registered_class,
@@ -49,7 +49,7 @@ _LAZY = {
 __all__ = [
     # the interface
     "TrajectoryGenerator", "OpenLoopGenerator", "Contexts", "NotFittedError", "is_fitted", "check_is_fitted",
-    "clone", "rollout", "Rollout", "RolloutError", "TAG_DEFAULTS",
+    "clone", "rollout", "Rollout", "RolloutError", "TAG_DEFAULTS", "TAGS", "tags_table",
     # declared parameter constraints
     "Interval", "Options", "HasMethods", "Table", "InvalidParameterError", "validate_params", "check_data_bound",
     # the registry

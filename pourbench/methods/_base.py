@@ -68,26 +68,38 @@ class Contexts:
         return self.z.shape[0]
 
 
-#: every tag a method can declare, with the base class's default and what it means
-TAG_DEFAULTS = {
-    "force_feedback": False,  # step() reads the sensed force (a check holds a method that says not to it)
-    "stochastic": False,  # fit draws random numbers from its seed: the harness runs it over every seed
-    "learned": True,  # fit learns from the demonstrations (False: fixed constants, e.g. force-servo)
-    "closed_loop": True,  # False: plans each whole trajectory in reset and plays it back
-    "checkpoint_selection": False,  # keeps checkpoints_ / use_checkpoint(i): chosen by closed-loop validation
-    "requires_torch": False,  # imports torch (the registry lists it; the CLI checks for it)
-    # what `pourbench compare` promises on another kind of CPU: "exact" (the same values, or within
-    # 1e-9 relative where LAPACK rounds), or "tolerance" (each metric within its stated tolerance:
-    # torch's kernels, MKL's among them, are not pinned to the same bits on every CPU)
-    "values_across_cpus": "exact",
-    "cost": "light",  # scheduling hint: "heavy" methods' jobs start first, largest training set first
-    "run_options": (),  # run-level options the method takes as parameters ("preset", "device")
-    "harness_defaults": {},  # parameter defaults a benchmark run applies unless the user sets them
-    "result_neutral_params": (),  # parameters that never change a result (left out of job keys)
-    # parameters only reset/step read, never fit: the inner validation fits candidates that
-    # differ only in them once (pourbench.testing.check_generation_params_not_fitted holds it)
-    "generation_params": (),
+#: every tag a method can declare: (the base class's default, what it means); the one source of
+#: TAG_DEFAULTS and of the tags table of docs/methods.md (``pourbench docs`` fills it: tags_table)
+TAGS = {
+    "force_feedback": (False, "`step` reads the sensed force (a check holds a method that says not to it)"),
+    "stochastic": (False, "`fit` draws random numbers from its seed: the harness runs it over every seed"),
+    "learned": (True, "`fit` learns from the demonstrations (`False`: fixed constants, e.g. `force-servo`)"),
+    "closed_loop": (True, "`False`: plans each whole trajectory in `reset` and plays it back "
+                          "(`OpenLoopGenerator`)"),
+    "checkpoint_selection": (False, "keeps `checkpoints_` and `use_checkpoint(i)`: the inner validation "
+                                    "chooses the checkpoint closed loop"),
+    "requires_torch": (False, "imports torch (the registry lists it; the CLI checks for it)"),
+    "values_across_cpus": ("exact", "what `pourbench compare` promises on another kind of CPU: `\"exact\"` (the "
+                                    "same values, or within 1e-9 relative where LAPACK rounds; call "
+                                    "`pourbench.cpu.libm` for transcendental functions) or `\"tolerance\"` (each "
+                                    "metric within its stated tolerance: torch's kernels are not pinned)"),
+    "cost": ("light", "scheduling hint: `\"heavy\"` methods' jobs start first, largest training set first"),
+    "run_options": ((), "run-level options the method takes as parameters (`\"preset\"`, `\"device\"`)"),
+    "harness_defaults": ({}, "parameter defaults a benchmark run applies unless the user sets them"),
+    "result_neutral_params": ((), "parameters that never change a result (left out of job keys)"),
+    "generation_params": ((), "parameters only `reset`/`step` read, never `fit`: the inner validation fits "
+                              "candidates that differ only in them once (`check_generation_params_not_fitted` "
+                              "holds it)"),
 }
+TAG_DEFAULTS = {tag: default for tag, (default, _) in TAGS.items()}
+
+
+def tags_table() -> str:
+    """The Markdown table of every tag: name, default, meaning (from :data:`TAGS`)."""
+    rows = ["| tag | default | what it declares |", "|---|---|---|"]
+    rows += [f"| `{tag}` | `{default!r}` | {meaning} |" for tag, (default, meaning) in TAGS.items()]
+    return "\n".join(rows) + "\n"
+
 
 
 class TrajectoryGenerator:

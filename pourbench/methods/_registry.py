@@ -82,6 +82,11 @@ def _import(info: MethodInfo) -> MethodInfo:
             for part in attr.split("."):
                 obj = getattr(obj, part)
             info.cls = obj
+            declared = getattr(obj, "name", None)
+            if info.origin != "built-in" and declared != info.name:
+                info.cls, info.error = None, (f"refused: the entry point {info.name!r} ({info.target}, from "
+                                              f"{info.origin}) names a class whose `name` is {declared!r}; results "
+                                              "are filed under one and keyed under the other: make them the same")
         except Exception as exc:  # a broken plugin must not break the others
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             info.error = f"failed to import {info.target} from {info.origin}: {last}"

@@ -228,7 +228,9 @@ def label_by_config(records: list[JobRecord]) -> list[JobRecord]:
     (:data:`INVALID_MARK`), wherever it is ranked.  Returns copies; the records given are
     left alone."""
     labelled = _split_configs(records)
-    marked = {r.method for r in labelled if (r.extra or {}).get("invalid_trials")}
+    # idempotent: records labelled once (a report's) pass through the figures' labelling unchanged
+    marked = {r.method for r in labelled
+              if (r.extra or {}).get("invalid_trials") and not r.method.endswith(INVALID_MARK)}
     return [replace(r, method=f"{r.method} {INVALID_MARK}") if r.method in marked else r for r in labelled]
 
 

@@ -5,9 +5,10 @@ by hand.  A block is::
     ...the table of section "## w1_ratio (...)" of that report...
     <!-- /pourbench:table -->
 
-(the report's path relative to the repository root).  :func:`fill_blocks` rewrites every
-block from its report; ``pourbench docs --check`` (and a test) says whether a file is
-up to date.
+(the report's path relative to the repository root), and the table of the methods' tags
+(``<!-- pourbench:tags -->`` ... ``<!-- /pourbench:tags -->``, from
+:data:`~pourbench.methods.TAGS`).  :func:`fill_blocks` rewrites every block from its
+source; ``pourbench docs --check`` (and a test) says whether a file is up to date.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 
 __all__ = ["fill_blocks", "report_table"]
 
+TAGS_BLOCK = re.compile(r"(<!-- pourbench:tags -->\n)(?P<body>.*?)(<!-- /pourbench:tags -->)", re.S)
 BLOCK = re.compile(r"(<!-- pourbench:table (?P<report>\S+) (?P<metric>\w+) -->\n)(?P<body>.*?)"
                    r"(<!-- /pourbench:table -->)", re.S)
 
@@ -46,4 +48,7 @@ def fill_blocks(text: str, root: str | Path) -> str:
             raise ValueError(f"{m['report']}: no such report (named by a pourbench:table block)")
         return m.group(1) + report_table(path.read_text(), m["metric"]) + m.group(5)
 
+    from ...methods import tags_table
+
+    text = TAGS_BLOCK.sub(lambda m: m.group(1) + tags_table() + m.group(3), text)
     return BLOCK.sub(repl, text)
