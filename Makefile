@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results full robustness paper test lint bench figures diagnosis development docs clean
+.PHONY: setup run results full robustness paper test lint bench figures diagnosis development docs clean torch-free
 
 # The lab's draws, fixed before any run on them (issue 33): draw 0 is the reported one
 # (results/default, results/paper); phase-bc's design choices are made on DEV_LAB_SEED
@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	if [ -n "$(TORCH_INDEX)" ]; then $(BIN)/pip install --quiet torch==2.13.0 --index-url "$(TORCH_INDEX)"; fi
-	$(BIN)/pip install --quiet -c constraints.txt -e ".[test]"
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[torch,test]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -52,6 +52,10 @@ robustness: $(STAMP)
 # against dmp, gmr, fpca, the verdict rule): results/paper and the paper's figures, paper_figs/paper
 paper: $(STAMP)
 	$(BIN)/pourbench run --config protocols/paper.toml --out results/paper --figures paper_figs/paper --profile
+
+# pourbench without torch (a fresh venv, no extras): the classical methods run, lstm names the extra
+torch-free:
+	benchmarks/torch_free.sh
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile

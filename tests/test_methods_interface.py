@@ -169,3 +169,19 @@ def test_check_generator_holds_the_search_space_and_runs_every_test_parameter_se
     check_generator(_BadSecondSet())  # the instance: its own (default) parameters only
     with pytest.raises(AssertionError, match="badsecondset failed"):
         check_generator(_BadSecondSet)  # the class: every set of get_test_params
+
+
+def test_without_torch_a_torch_method_and_the_learned_environment_name_the_extra(monkeypatch):
+    """torch is an optional extra: without it, a method tagged requires_torch (known by name,
+    not imported) and ``--env frc`` are refused before any work, naming what to install."""
+    from pourbench.eval import UsageError, build_config
+    from pourbench.methods import BUILTINS, TORCH_METHODS, get_method_class
+
+    assert TORCH_METHODS == tuple(n for n in BUILTINS if get_method_class(n).get_tag("requires_torch"))
+    monkeypatch.setattr("pourbench.eval.harness._runfile.torch_available", lambda: False)
+    with pytest.raises(UsageError, match=r"method 'lstm' needs torch, which is not installed: pip install "
+                                         r"'pourbench\[torch\]'"):
+        build_config(methods=["dmp", "lstm"], splits=["cup"])
+    with pytest.raises(UsageError, match=r"--env frc .* needs torch"):
+        build_config(methods=["dmp"], env="frc")
+    assert build_config(methods=["dmp", "knn"], splits=["cup"]).methods == ["dmp", "knn"]

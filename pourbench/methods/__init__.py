@@ -21,7 +21,7 @@ from ._base import (TAG_DEFAULTS, TAGS, Contexts, NotFittedError, OpenLoopGenera
 from ._registry import (BUILTINS, NOT_IN_DEFAULT_RUN, MethodInfo, UnknownMethodError, available_methods,
                         builtin_class_modules, default_methods, get_method, get_method_class, is_builtin,
                         is_import_path, method_code_identity, method_infos, register_class, registered_class,
-                        registry_report)
+                        registry_report, TORCH_EXTRA, TORCH_METHODS, torch_available)
 from ._rollout import Rollout, RolloutError, rollout
 from ._validation import HasMethods, Interval, InvalidParameterError, Options, Table, check_data_bound, validate_params
 
@@ -55,7 +55,7 @@ __all__ = [
     # the registry
     "BUILTINS", "NOT_IN_DEFAULT_RUN", "MethodInfo", "UnknownMethodError", "available_methods", "default_methods",
     "get_method", "get_method_class", "is_builtin", "is_import_path", "register_class", "registered_class",
-    "method_code_identity",
+    "method_code_identity", "TORCH_EXTRA", "TORCH_METHODS", "torch_available",
     "method_infos", "registry_report",
     *_LAZY,
 ]

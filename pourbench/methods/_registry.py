@@ -74,6 +74,17 @@ def _plugin_entries():
     return infos, problems
 
 
+#: what to install for a method tagged ``requires_torch`` (and the learned ``frc`` environment)
+TORCH_EXTRA = "pip install 'pourbench[torch]'"
+
+
+def torch_available() -> bool:
+    """Whether torch can be imported here (found, not imported: torch is an optional extra)."""
+    import importlib.util
+
+    return importlib.util.find_spec("torch") is not None
+
+
 def _import(info: MethodInfo) -> MethodInfo:
     if info.cls is None and info.error is None:
         module, _, attr = info.target.partition(":")
@@ -88,8 +99,11 @@ def _import(info: MethodInfo) -> MethodInfo:
                                               f"{info.origin}) names a class whose `name` is {declared!r}; results "
                                               "are filed under one and keyed under the other: make them the same")
         except Exception as exc:  # a broken plugin must not break the others
-            last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            info.error = f"failed to import {info.target} from {info.origin}: {last}"
+            if isinstance(exc, ModuleNotFoundError) and exc.name == "torch":  # an optional extra, not a bug
+                info.error = f"method {info.name!r} needs torch, which is not installed: {TORCH_EXTRA}"
+            else:
+                last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+                info.error = f"failed to import {info.target} from {info.origin}: {last}"
     return info
 
 
@@ -231,6 +245,10 @@ def get_method(name: str, **params) -> TrajectoryGenerator:
     """An unfitted instance of method ``name`` with ``params``."""
     return get_method_class(name)(**params)
 
+
+#: the built-ins tagged ``requires_torch`` (known without importing them, so that a run without
+#: torch says which extra to install before any work; a test holds it to their tags)
+TORCH_METHODS = ("lstm", "lstm-robust", "phase-bc")
 
 #: built-ins a run takes only when named, and why
 NOT_IN_DEFAULT_RUN = {

@@ -23,6 +23,7 @@ from filelock import FileLock
 
 from ..._utils import atomic_path
 from ...data import PourDataset
+from ...methods import TORCH_EXTRA, torch_available
 from ...sim import PhysicsEnv
 from ..metrics import has_ground_truth, missing_ground_truth
 from ._runfile import UsageError
@@ -42,6 +43,9 @@ def resolve_env(env: str, dataset: PourDataset) -> str:
         raise UsageError(f"--env physics needs the synthetic lab's ground truth, which {dataset.source} lacks "
                          f"({', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}); recordings are judged "
                          "in the learned force environment: --env frc (or leave --env out)")
+    if env == "frc" and not torch_available():
+        raise UsageError(f"the learned force environment (--env frc, the judge of recordings) needs torch, which is "
+                         f"not installed: {TORCH_EXTRA}")
     return env
 
 

@@ -51,8 +51,8 @@ from pathlib import Path
 from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
-from ...methods import (BUILTINS, PRESETS, InvalidParameterError, available_methods, default_methods,
-                        get_method_class, is_import_path)
+from ...methods import (BUILTINS, PRESETS, TORCH_EXTRA, TORCH_METHODS, InvalidParameterError, available_methods,
+                        default_methods, get_method_class, is_import_path, torch_available)
 from ._tuning import HORIZON_S
 
 FOLD_MODES = ("default", "all")
@@ -103,11 +103,16 @@ class RunConfig:
         declare or accept; a variant named like a method).  Returns ``self``."""
         known = available_methods()
         for base in dict.fromkeys(self.base(label) for label in self.methods):
+            if base in BUILTINS and not torch_available() and base in TORCH_METHODS:
+                raise UsageError(f"method {base!r} needs torch, which is not installed: {TORCH_EXTRA}")
             if base in known and base not in BUILTINS:  # a plugin: import it now, not inside a job
                 try:
                     get_method_class(base)
                 except ImportError as exc:
                     raise UsageError(f"method {base!r} (a plugin) cannot be imported: {exc}") from None
+        if self.env == "frc" and not torch_available():
+            raise UsageError(f"--env frc (the learned force environment) needs torch, which is not installed: "
+                             f"{TORCH_EXTRA}")
         for label, base in self.variants.items():
             _check_method(base, known)
             if label in known:
