@@ -189,7 +189,7 @@ def test_dtw_pairs_are_capped_and_deterministic(copies_and_noise):
 def test_spill_and_ratio_match_numpy(small_lab_card):
     ds, stats, _, _ = small_lab_card
     m, r = ds.meta, stats["realism"]
-    assert r["spill_fraction"] == pytest.approx(np.mean(m.v_spilled_ml.to_numpy() > 0.5))
+    assert r["spill_fraction"] == pytest.approx(np.mean(m.v_spilled_ml.to_numpy() > 1e-6))
     ratio = (m.v_poured_ml / m.v_target_ml).to_numpy()
     q = np.percentile(ratio, [5, 25, 50, 75, 95])
     got = r["ratio"]
@@ -219,7 +219,7 @@ def test_real_data_without_volumes_says_na(copies_and_noise, tmp_path):
     stats, seconds, peak = card_stats(ds)
     text = format_card(ds, stats)
     assert "R^2 of poured volume from z: n/a" in text
-    assert "spilling trials (> 0.5 mL): n/a" in text
+    assert "spilling trials (> 1e-06 mL): n/a" in text
     assert "poured / target volume: n/a" in text
     out = plot_card(ds, seconds, peak, tmp_path / "card.png")
     assert out.stat().st_size > 10_000
@@ -248,7 +248,7 @@ def test_card_carries_the_realism_block(small_lab_card, tmp_path):
         assert d["same_median"] is None and d["nearest_z_closer_fraction"] is None
         assert "same combination: n/a (0 pairs)" in text
     realism_text = text.split("## Realism")[1]
-    assert "spilling trials (> 0.5 mL): n/a" not in realism_text and "volume: n/a" not in realism_text
+    assert "spilling trials (> 1e-06 mL): n/a" not in realism_text and "volume: n/a" not in realism_text
     json.loads(json.dumps(stats, default=str))  # what `describe --json` writes
     # the realism numbers are not stringified arrays in the JSON
     assert isinstance(json.loads(json.dumps(r))["dtw"]["different_median"], float)

@@ -3,6 +3,7 @@ import pytest
 
 from pourbench.data import SPLITS, folds, split
 from pourbench.data import ingest, roll_for_tilt, tilt_from_orientation
+from pourbench.eval.metrics import SPILL_TOLERANCE_ML
 from pourbench.sim import PhysicsEnv, static_weight_lbf
 
 
@@ -39,8 +40,9 @@ def test_demonstrations_end_at_rest_upright(default_dataset):
 
 def test_some_demonstrations_spill_and_amounts_vary_like_people(default_dataset):
     m = default_dataset.meta
-    spilled = (m.v_spilled_ml > 0.5).mean()
-    assert 0.005 < spilled < 0.1
+    spilled = (m.v_spilled_ml > SPILL_TOLERANCE_ML).mean()  # any material outside the container
+    assert 0.005 < spilled < 0.2
+    assert 0.005 < (m.v_spilled_ml > 0.5).mean() < 0.1  # a few of them more than ten drops
     ratio = m.v_poured_ml / m.v_target_ml
     q25, q75 = np.percentile(ratio, [25, 75])
     assert q25 < 0.97 and q75 > 1.03 and 0.9 < np.median(ratio) < 1.1

@@ -20,11 +20,10 @@ import numpy as np
 import pandas as pd
 
 from ...data import SPLITS, DataLimits, PourDataset, default_fold, split
+from ..metrics import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
 from ..metrics._dtw import dtw_pairs
 from ._outliers import outlier_stats
 
-SPILL_THRESHOLD_ML = 0.5  # below this a "spill" is sensor-level dribble, not a spill
-RATIO_TOLERANCE = 0.10  # poured/target within +-10 % counts as on target
 FORCE_POINTS = 10  # samples of the first-half force used as features
 N_FOLDS = 5
 PAIR_CAP = 3000  # DTW pairs per family: enough for a stable median, a second or so of DTW
@@ -132,7 +131,7 @@ def realism_stats(ds: PourDataset, seed: int = 0) -> dict:
         (``nearest_z_median``); ``nearest_z_closer_fraction``, the fraction of trials
         whose nearest-z other-combination trial is closer than the median of their
         same-combination partners; the pair counts behind each.
-        ``spill_fraction``: fraction of trials spilling over 0.5 mL.
+        ``spill_fraction``: fraction of trials that spill (over ``SPILL_TOLERANCE_ML``, the success metric's).
         ``ratio``: quantiles of ``v_poured_ml / v_target_ml`` (``median, q25, q75,
         q05, q95``), ``within_10pct`` and ``n``.
     """
@@ -344,7 +343,7 @@ def _volume_stats(ds: PourDataset) -> tuple[float | None, dict | None, np.ndarra
     spilled = _meta_column(ds, "v_spilled_ml")
     spill = None
     if spilled is not None and np.isfinite(spilled).any():
-        spill = float(np.mean(spilled[np.isfinite(spilled)] > SPILL_THRESHOLD_ML))
+        spill = float(np.mean(spilled[np.isfinite(spilled)] > SPILL_TOLERANCE_ML))
     poured, target = _meta_column(ds, "v_poured_ml"), _meta_column(ds, "v_target_ml")
     if poured is None or target is None:
         return spill, None, None
@@ -354,7 +353,7 @@ def _volume_stats(ds: PourDataset) -> tuple[float | None, dict | None, np.ndarra
     ratio = poured[ok] / target[ok]
     q05, q25, q50, q75, q95 = np.percentile(ratio, [5, 25, 50, 75, 95])
     summary = {"median": float(q50), "q25": float(q25), "q75": float(q75), "q05": float(q05),
-               "q95": float(q95), "within_10pct": float(np.mean(np.abs(ratio - 1) <= RATIO_TOLERANCE)),
+               "q95": float(q95), "within_10pct": float(np.mean(np.abs(ratio - 1) <= SUCCESS_TOLERANCE)),
                "n": int(ratio.size)}
     return spill, summary, ratio
 

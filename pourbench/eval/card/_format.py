@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...data import PourDataset
-from ._card import RATIO_TOLERANCE, SPILL_THRESHOLD_ML
+from ..metrics import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
 
 MAX_OUTLIER_LINES = 20  # the rest is in the JSON
 
@@ -78,13 +78,13 @@ def _format_realism(r: dict) -> list[str]:
                  else "n/a (no trial has both a same-combination partner and another combination)"),
               ""]
     spill = r["spill_fraction"]
-    lines.append(f"spilling trials (> {SPILL_THRESHOLD_ML} mL): "
+    lines.append(f"spilling trials (> {SPILL_TOLERANCE_ML:g} mL): "
                  + ("n/a (no v_spilled_ml)" if spill is None else f"{spill:.1%}"))
     if ratio is None:
         lines.append("poured / target volume: n/a (no v_poured_ml / v_target_ml)")
     else:
         lines += [f"poured / target volume ({ratio['n']} trials): median {ratio['median']:.3f}, "
                   f"IQR {ratio['q25']:.3f}-{ratio['q75']:.3f}, 5-95 % {ratio['q05']:.3f}-{ratio['q95']:.3f}",
-                  f"  within +-{RATIO_TOLERANCE:.0%} of target: {ratio['within_10pct']:.1%} "
+                  f"  within +-{SUCCESS_TOLERANCE:.0%} of target: {ratio['within_10pct']:.1%} "
                   "(how accurately the subjects hit the requested amount)"]
     return lines

@@ -8,8 +8,9 @@ direction, interval kind, tolerance, report order, ground truth).
 """
 
 from ._dtw import dtw, dtw_matrix, dtw_pairs
-from ._outcome import (GROUND_TRUTH_FIELDS, PHYSICAL_LIMIT_DEG, SUCCESS_TOLERANCE, UPRIGHT_TOLERANCE_DEG, ending,
-                       has_ground_truth, invalid_trials, missing_ground_truth, out_of_range, outcome, rollout_ending)
+from ._outcome import (GROUND_TRUTH_FIELDS, PHYSICAL_LIMIT_DEG, SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE,
+                       UPRIGHT_TOLERANCE_DEG, ending, has_ground_truth, invalid_trials, missing_ground_truth,
+                       out_of_range, outcome, rollout_ending)
 from ._bootstrap import (N_BOOT, resample_counts, resample_key, w1_ratio_jackknife, w1_ratio_replicates,
                          w1_ratio_replicates_reference)
 from ._intervals import (bca_interval, combine_seeds, shifted_percentile_interval, seed_counts, statistic_jackknife,
@@ -27,7 +28,7 @@ __all__ = [
     "statistic_replicates",
     "statistic_jackknife",
     "outcome", "ending", "out_of_range", "invalid_trials", "PHYSICAL_LIMIT_DEG", "rollout_ending",
-    "SUCCESS_TOLERANCE", "UPRIGHT_TOLERANCE_DEG",
+    "SUCCESS_TOLERANCE", "SPILL_TOLERANCE_ML", "UPRIGHT_TOLERANCE_DEG",
     "GROUND_TRUTH_FIELDS", "has_ground_truth", "missing_ground_truth",
     "Metric", "METRICS", "STATISTICS", "metric", "report_metrics", "units", "summarise", "not_available",
 ]

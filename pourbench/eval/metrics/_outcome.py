@@ -8,7 +8,12 @@ from ...data import PourDataset
 from ...sim import REQUIRED_FIELDS, PhysicsEnv
 from ...units import PHYSICAL_LIMIT_DEG, TRACKER_HZ
 
-SUCCESS_TOLERANCE = 0.10  # relative pour error
+SUCCESS_TOLERANCE = 0.10  # relative pour error (the card's "on target" too)
+#: what counts as a spill, everywhere (the success metric, the dataset card): any material that
+#: left the cup outside the container.  The volumes are the physics' ground truth (noise-free,
+#: never a sensor reading), so the threshold only absorbs float rounding; a dribble of a few
+#: drops is a spill a person pouring would be asked to avoid (the lab's demonstrations: 13 % of
+#: trials, 2.8 % above 0.5 mL)
 SPILL_TOLERANCE_ML = 1e-6
 
 

@@ -14,13 +14,19 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
-from ..records import REFERENCE, JobRecord, label_by_config, reported_label
+from ..records import INVALID_MARK, REFERENCE, JobRecord, label_by_config, reported_label
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
     "cup+container": "unseen cup and container", "container+material": "unseen container and material",
     "cup+material": "unseen cup and material", "cup+container+material": "unseen cup, container and material",
 }
+
+
+def _file_label(label: str) -> str:
+    """A label as it names a figure's file: without the invalid-trials mark (the figure says
+    it), so that a method's figures keep their names whatever its rollouts did."""
+    return label.removesuffix(f" {INVALID_MARK}")
 
 
 def _seaborn():
@@ -131,13 +137,13 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
             _hist_axes(a, rec, colors[m])
             a.set_title(f"{m}: generalising on an {SPLIT_TITLES[sp]}", fontsize=8)
             a.legend(fontsize=6, loc="center right")
-            p = out_dir / "histograms" / f"{m}__{sp}.png"
+            p = out_dir / "histograms" / f"{_file_label(m)}__{sp}.png"
             _save(fig, p)
             written.append(p)
         axes.ravel()[0].legend(fontsize=6)
         fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated vs other demos)")
         fig_grid.tight_layout()
-        p = out_dir / f"grid__{m}.png"
+        p = out_dir / f"grid__{_file_label(m)}.png"
         _save(fig_grid, p)
         written.append(p)
     # score heatmap
