@@ -8,7 +8,8 @@ import numpy as np
 
 from ..._plotting import figure, save_png
 from ...data import PourDataset
-from ._card import RATIO_TOLERANCE, _realism_cached
+from ..metrics import SUCCESS_TOLERANCE
+from ._card import _realism_cached
 from ._format import _fmt
 
 
@@ -88,7 +89,7 @@ def _plot_realism(axes, summary: dict, details: dict) -> None:
     ratio = details["poured_over_target"]
     if ratio is not None and ratio.size:
         ax.hist(ratio, bins=40, color="tab:olive")
-        for edge in (1 - RATIO_TOLERANCE, 1 + RATIO_TOLERANCE):
+        for edge in (1 - SUCCESS_TOLERANCE, 1 + SUCCESS_TOLERANCE):
             ax.axvline(edge, color="k", lw=0.8, ls="--")
     else:
         ax.text(0.5, 0.5, "n/a (no target/poured volumes)", ha="center", va="center", transform=ax.transAxes)
