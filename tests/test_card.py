@@ -198,16 +198,17 @@ def test_spill_and_ratio_match_numpy(small_lab_card):
     assert got["n"] == len(ds)
 
 
-def test_spill_counts_only_above_half_a_millilitre(known_answers):
+def test_spill_counts_any_material_outside_the_container(known_answers):
+    """The card's spill is the success metric's (SPILL_TOLERANCE_ML): float rounding is none."""
     ds, _ = known_answers
     spilled = np.zeros(len(ds))
-    spilled[:3] = [0.4, 0.6, 5.0]
+    spilled[:4] = [1e-9, 0.01, 0.6, 5.0]
     target = np.full(len(ds), 50.0)
     target[0] = 0.0  # no target: left out of the ratio, not divided by
     meta = ds.meta.assign(v_spilled_ml=spilled, v_target_ml=target)
     other = PourDataset(ds.theta, ds.force, ds.lengths, ds.context, meta)
     r = realism_stats(other)
-    assert r["spill_fraction"] == pytest.approx(2 / len(ds))
+    assert r["spill_fraction"] == pytest.approx(3 / len(ds))
     assert r["ratio"]["n"] == len(ds) - 1
     assert r["ratio"]["median"] == pytest.approx(np.median(meta.v_poured_ml[1:] / 50.0))
 
