@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .._manifest import claim
 from .._utils import atomic_path, atomic_write_text
-from ..data import SPLITS
+from ..data import DEFAULT_FOLDS, SPLITS
 from ._checks import Interrupted, at_least, name_list, note, writable_dir
 from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, against_config, build_config, run_benchmark
 from ..eval.records import job_files, label_by_config, load_comparison, load_records
@@ -197,7 +197,8 @@ def add_eval_commands(sub) -> None:
                         "ranks the new methods among them")
     r.add_argument("--splits", help=f"comma-separated, from {', '.join(SPLITS)} (default: all seven)")
     r.add_argument("--folds", default=None,
-                   help="default: the paper's held-out elements (cup3, ctn4, beans); all: every runnable choice; "
+                   help=f"default: the paper's held-out elements ({', '.join(DEFAULT_FOLDS[SPLITS[-1]])}); all: every "
+                        "runnable choice; "
                         "K: K folds per split, the default one first, the others spread over the elements")
     r.add_argument("--seeds", type=int, default=None,
                    help="seeds of each stochastic method per (split, fold) (default: 3; deterministic methods: 1)")

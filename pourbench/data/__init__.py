@@ -12,7 +12,7 @@ from ._io import load, save, write_csv_dir
 from ._limits import DEFAULT_LIMITS, DataLimits, check_limits, parse_limit_items
 from ._schema import (CONTEXT_FIELDS, DT, FEATURES, HELD_TAIL_STEPS, IDENTITY_FIELDS, RECORDED_META, PourDataError,
                       PourDataset, data_notes, fill_identities)
-from ._splits import DEFAULT_FOLDS, MIN_TRAIN_TRIALS, SPLITS, default_fold, folds, split, training_notes
+from ._splits import DEFAULT_FOLDS, MIN_TRAIN_TRIALS, SPLITS, default_fold, folds, split, split_kinds, training_notes
 
 __all__ = [
     # the data model
@@ -28,5 +28,5 @@ __all__ = [
     "RawTrial", "LEVEL_SAMPLES", "ingest",
     "ingest_dir", "read_raw_dir", "write_raw_dir", "tilt_from_orientation", "roll_for_tilt",
     # splits
-    "SPLITS", "DEFAULT_FOLDS", "default_fold", "folds", "split",
+    "SPLITS", "DEFAULT_FOLDS", "default_fold", "folds", "split", "split_kinds",
 ]

@@ -45,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from .. import _libm as libm
-from ..units import N_PER_LBF
+from ..units import FT_HZ, N_PER_LBF
 from .._utils import atomic_dir
 from ._csv import CsvTable, read_csv_checked
 from ._limits import DEFAULT_LIMITS, DataLimits, check_limits
@@ -55,7 +55,7 @@ FT_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
 TRACKER_COLUMNS = ("x", "y", "z", "yaw", "pitch", "roll")
 SEGMENTS = ("empty", "initial", "pour", "final")
 STATIC_COLUMNS = ("d_cup", "h_cup", "d_ctn", "h_ctn", "rho")
-FT_RATE = 1000.0
+FT_RATE = float(FT_HZ)  # the sensor's rate (units.FT_HZ), as the float the time arithmetic takes
 LEVEL_SAMPLES = 500
 # the limit (DataLimits) each raw column is checked against
 _RAW_LIMITS = {"ft": {**dict.fromkeys(FT_COLUMNS[:3], "ft_force_n"), **dict.fromkeys(FT_COLUMNS[3:], "ft_torque_nm")},

@@ -21,7 +21,8 @@ DEFAULT_FOLDS = {name: tuple(DEFAULT_ELEMENTS[k] for k in name.split("+")) for n
 MIN_TRAIN_TRIALS = 20
 
 
-def _kinds(name: str) -> list[str]:
+def split_kinds(name: str) -> list[str]:
+    """The kinds of element split ``name`` holds out (``"cup+material"``: cup, material)."""
     if name not in SPLITS:
         raise ValueError(f"unknown split {name!r}; choose one of {', '.join(SPLITS)}")
     return name.split("+")
@@ -29,7 +30,7 @@ def _kinds(name: str) -> list[str]:
 
 def folds(name: str, dataset: PourDataset) -> list[tuple[str, ...]]:
     """Every choice of held-out elements for split ``name`` (one element per kind)."""
-    kinds = _kinds(name)
+    kinds = split_kinds(name)
     values = [sorted(dataset.meta[_FIELD[k]].astype(str).unique()) for k in kinds]
     return list(itertools.product(*values))
 
@@ -37,7 +38,7 @@ def folds(name: str, dataset: PourDataset) -> list[tuple[str, ...]]:
 def default_fold(name: str, dataset: PourDataset) -> tuple[str, ...]:
     """The default fold; for data with other identities, the first fold in sorted order."""
     fold = DEFAULT_FOLDS[name] if name in DEFAULT_FOLDS else None
-    kinds = _kinds(name)
+    kinds = split_kinds(name)
     if fold is not None and all((dataset.meta[_FIELD[k]].astype(str) == v).any() for k, v in zip(kinds, fold)):
         return fold
     return folds(name, dataset)[0]
@@ -50,7 +51,7 @@ def split(dataset: PourDataset, name: str, fold: Sequence[str] | None = None,
     ``test`` holds the trials that contain every held-out element of ``fold``; ``train``
     the trials that contain none of them (trials with only some are left out).
     """
-    kinds = _kinds(name)
+    kinds = split_kinds(name)
     fold = default_fold(name, dataset) if fold is None else tuple(fold)
     if isinstance(fold, str) or len(fold) != len(kinds):
         raise ValueError(f"split {name!r} needs one held-out element per kind {kinds}, got {fold!r}")
@@ -86,7 +87,7 @@ def training_notes(train: PourDataset, split_name: str, fold: Sequence[str],
     list of str
         Empty, or a note that the fold trains on fewer than ``min_train`` trials.
     """
-    _kinds(split_name)
+    split_kinds(split_name)
     fold = (fold,) if isinstance(fold, str) else tuple(fold)
     if len(train) >= min_train:
         return []

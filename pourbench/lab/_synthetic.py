@@ -24,9 +24,9 @@ import pandas as pd
 
 from .. import _libm as libm
 from .._utils import child_seeds
-from ..data import LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
+from ..data import DEFAULT_FOLDS, LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
 from ..sim import HIDDEN_FIELDS, MATERIALS, PourParams, cup_table
-from ..units import G_MM, G_SI, LAB_DT, TRACKER_HZ
+from ..units import FT_NOISE_N, G_MM, G_SI, LAB_DT, TRACKER_HZ
 from ._demonstrator import SUBJECTS, PolicyParams, simulate_demonstrations
 
 LAB_VERSIONS = ("v1", "v2")
@@ -65,7 +65,6 @@ CONTAINERS = (
 )
 MATERIAL_NAMES = ("water", "beans", "ice")
 
-FT_NOISE_N = 0.004  # N per axis per 1 kHz sample
 TORQUE_NOISE_NM = 0.0004
 TRACKER_ANGLE_NOISE = 0.01  # deg (the tracker's resolution)
 TRACKER_POS_NOISE = 0.2  # mm
@@ -75,7 +74,7 @@ SUBJECT_SHARE = (0.42, 0.33, 0.25)
 ABSENT_COMBINATIONS = 0.12  # share of cup x container x material never recorded
 COMBINATION_SPREAD = 0.8  # log-sd of how often a recorded combination was used
 # the paper's three-way test set has about 8 trials; the default fold's combination gets that many
-DEFAULT_THREE_WAY = ("cup3", "ctn4", "beans")
+DEFAULT_THREE_WAY = DEFAULT_FOLDS["cup+container+material"]
 DEFAULT_THREE_WAY_TRIALS = 8
 STYLE_SPREAD = 0.25  # log-sd of a trial's style around its subject's
 FLOW_SPREAD = 0.4  # log-sd of the flow a subject goes for in a trial

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..units import DT, FT_HZ, N_PER_LBF, TRACKER_HZ
+from ..units import DT, FT_HZ, FT_NOISE_N, N_PER_LBF, TRACKER_HZ
 from ._physics import PourParams, PourState, advance_substeps, sensor_force
 
 # the 60 Hz force of a demonstration is the mean of ~17 noisy 1 kHz samples
 _RATE_FILTER_S = 0.02
-_FORCE_NOISE_LBF = 0.004 / np.sqrt(FT_HZ / TRACKER_HZ) / N_PER_LBF
+_FORCE_NOISE_LBF = FT_NOISE_N / np.sqrt(FT_HZ / TRACKER_HZ) / N_PER_LBF
 
 
 class Environment:

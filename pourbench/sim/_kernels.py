@@ -39,8 +39,8 @@ from ._geometry import _CHEB_W, _CHEB_X, THETA_STEP
 
 _DEG = np.pi / 180.0
 _ROOT_2G = float(np.sqrt(2.0 * G_MM))
-_STREAM_WIDTH_MM = 6.0  # (the physics' STREAM_WIDTH_MM; asserted equal in _physics)
-_SLIDE_SPEED = float(np.sqrt(2.0 * G_MM * 10.0))
+STREAM_WIDTH_MM = 6.0  # the stream's landing spot is this wide (the array code takes it from here)
+SLIDE_SPEED = float(np.sqrt(2.0 * G_MM * 10.0))  # mm/s, a chunk leaving with no liquid head
 _X = np.ascontiguousarray(_CHEB_X, dtype=np.float64)
 _W = np.ascontiguousarray(_CHEB_W, dtype=np.float64)
 assert _X.size == 16
@@ -123,7 +123,7 @@ def _caught(catch_radius, aim, drop, speed, theta):
     horizontal = speed * (1.0 if theta < 90.0 else math.sin(th))
     throw = horizontal * math.sqrt(2.0 * drop / G_MM)
     offset = abs(aim + throw)
-    return min(max((catch_radius - offset) / _STREAM_WIDTH_MM + 0.5, 0.0), 1.0)
+    return min(max((catch_radius - offset) / STREAM_WIDTH_MM + 0.5, 0.0), 1.0)
 
 
 # rows of the packed per-trial parameters (PourParams.kernel_args) and state (PourState.values)
@@ -163,7 +163,7 @@ def advance_one(i, theta_new, dt, any_chunked, P, level, full, retained, chunk_s
     out = min(P[P_DISCHARGE, i] * q * dt, max(above_lip - pend, 0.0)) if go else 0.0
     ch = P[P_CHUNKED, i] > 0.5
     leave = 0.0 if ch else out
-    speed = max(jet, _SLIDE_SPEED) if ch else jet
+    speed = max(jet, SLIDE_SPEED) if ch else jet
     if any_chunked:
         pend = pend + (out if ch else 0.0)
         idx = min(int(S[S_CHUNK_COUNT, i]), chunk_sizes.shape[1] - 1)

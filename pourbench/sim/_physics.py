@@ -22,8 +22,8 @@ from ._materials import MATERIALS
 
 MAX_CHUNKS = 256
 CHUNK_SECONDS = (0.05, 0.10)  # a piece of ice takes this long to slide over the lip
-STREAM_WIDTH_MM = 6.0  # the stream's landing spot is this wide (caught fraction ramps over it)
-_SLIDE_SPEED = np.sqrt(2.0 * G_MM * 10.0)  # mm/s, a chunk leaving with no liquid head
+STREAM_WIDTH_MM = _kernels.STREAM_WIDTH_MM  # the stream's landing spot is this wide (caught fraction ramps)
+_SLIDE_SPEED = _kernels.SLIDE_SPEED  # mm/s, a chunk leaving with no liquid head
 
 REQUIRED_FIELDS = ("r_bottom_mm", "r_top_mm", "height_mm", "mass_g", "material", "capacity_ml",
                    "v_init_ml", "lever_m", "physics_seed")
@@ -343,7 +343,6 @@ def sensor_force_numpy(params: PourParams, state: PourState, omega=None, alpha=N
     return np.stack([fx, np.zeros_like(fx), fz], axis=-1)
 
 
-assert _kernels._STREAM_WIDTH_MM == STREAM_WIDTH_MM and _kernels._SLIDE_SPEED == _SLIDE_SPEED
 
 
 def static_weight_lbf(mass_g) -> np.ndarray:

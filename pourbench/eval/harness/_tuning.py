@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...data import PourDataError, PourDataset, split
+from ...data import PourDataError, PourDataset, split, split_kinds
 from ...methods import get_method, get_method_class, rollout
 from ...sim import PhysicsEnv
 from ..metrics._dtw import dtw_matrix
@@ -82,9 +82,7 @@ def candidates(method: str, fixed: dict, budget: int = TUNING_BUDGET) -> list[di
 
 def inner_fold(train: PourDataset, split_name: str) -> tuple[str, ...]:
     """The training elements held out for validation (see the module docstring)."""
-    kinds = split_name.split("+")
-    column = {"cup": "cup", "container": "container", "material": "material"}
-    options = [sorted(set(train.meta[column[k]])) for k in kinds]
+    options = [sorted(set(train.meta[kind])) for kind in split_kinds(split_name)]
     sizes = {}
     for fold in itertools.product(*options):
         try:
