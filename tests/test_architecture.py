@@ -222,7 +222,8 @@ def _arrows(entries: dict) -> list[tuple[str, str]]:
     package_of = {"sim": "pourbench.sim", "data": "pourbench.data", "lab": "pourbench.lab",
                   "methods": "pourbench.methods", "metrics": "pourbench.eval.metrics",
                   "records": "pourbench.eval.records", "report": "pourbench.eval.report",
-                  "harness": "pourbench.eval.harness", "card": "pourbench.eval.card", "cli": "pourbench.cli"}
+                  "harness": "pourbench.eval.harness", "card": "pourbench.eval.card", "cli": "pourbench.cli",
+                  "testing": "pourbench.testing"}
     pairs = []
     for package, text in entries.items():
         if package not in package_of:

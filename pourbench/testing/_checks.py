@@ -1,146 +1,20 @@
-"""Conformance checks every trajectory generator must pass, built-in or plugin.
-
-Modelled on scikit-learn's estimator checks: each check is its own function
-``check_<what>(generator, dataset=None)`` that raises ``AssertionError`` naming the method
-and what went wrong.  For pytest, one test per generator and check::
-
-    from pourbench.testing import parametrize_with_checks
-
-    @parametrize_with_checks([MyGenerator(), MyGenerator(alpha=3.0)])
-    def test_conformance(generator, check):
-        check(generator)
-
-Or all at once, with every failure reported (not just the first)::
-
-    from pourbench.testing import check_generator
-    check_generator(MyGenerator())
-
-A check never modifies the generator it is given: it works on clones.  Fits on the
-check dataset are cached per (class, parameters, dataset, seed), so a suite of checks
-fits each generator a handful of times, not once per check.
-"""
+"""The conformance checks, one function each: ``check_<what>(generator, dataset=None)``
+raises ``AssertionError`` naming the method and what went wrong; :data:`CHECKS` in order."""
 
 from __future__ import annotations
 
 import copy
-import functools
 import inspect
-from collections.abc import Callable, Sequence
 import tempfile
 
-import joblib
 import numpy as np
 
-from . import _libm as libm
-from .data import PourDataset
-from .lab import simulate_lab
-from .methods import TAG_DEFAULTS, Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted, rollout
-from .sim import Environment, PhysicsEnv
-from .units import PHYSICAL_LIMIT_DEG
-
-__all__ = [
-    "CHECKS", "check_generator", "parametrize_with_checks", "conformance_dataset",
-    "check_interface", "check_no_work_in_init", "check_get_set_params", "check_unfitted_raises",
-    "check_fit_returns_self", "check_fit_leaves_data_alone", "check_params_unchanged_by_fit",
-    "check_fitted_by_convention", "check_step_shapes", "check_reset_leaves_inputs_alone",
-    "check_rollouts_finite_and_stop", "check_deterministic_for_seed", "check_fit_idempotent",
-    "check_batch_order_independent", "check_ignores_force_if_declared", "check_save_load",
-]
-
-N_ROLLOUTS = 6
-
-
-@functools.lru_cache(maxsize=2)
-def conformance_dataset(n_trials: int = 40, seed: int = 11) -> PourDataset:
-    """A small synthetic dataset for the checks (cached), with the lab's ground truth."""
-    return simulate_lab(n_trials=n_trials, seed=seed)[0]
-
-
-# -- shared machinery --------------------------------------------------------------------
-
-def _name(generator) -> str:
-    return getattr(generator, "name", type(generator).__name__)
-
-
-def _data(dataset):
-    return dataset if dataset is not None else conformance_dataset()
-
-
-def _same(a, b) -> bool:
-    """Parameters equal, compared by value (dicts, arrays, nested estimators)."""
-    return joblib.hash(a) == joblib.hash(b)
-
-
-_FITS: dict = {}  # (class, params hash, dataset id, seed) -> observed fit; holds the dataset alive
-_MAX_FITS = 32
-
-
-def _observed_fit(generator, dataset=None, seed: int = 0) -> dict:
-    """One fit of a clone of ``generator`` on the check data's recorded part, observed
-    (what it returned, what it changed); cached."""
-    ds = _data(dataset)
-    params = generator.get_params()
-    key = (type(generator), joblib.hash(params), id(ds), seed)
-    if key not in _FITS:
-        if len(_FITS) >= _MAX_FITS:
-            _FITS.pop(next(iter(_FITS)))
-        g = clone(generator)
-        train = ds.recorded()
-        before = {a: getattr(train, a).copy() for a in ("theta", "force", "lengths", "context")}
-        meta_before = train.meta.copy()
-        params_before = copy.deepcopy(g.get_params())
-        returned = g.fit(train, seed=seed)
-        changed = [a for a, arr in before.items() if not np.array_equal(arr, getattr(train, a))]
-        if not train.meta.equals(meta_before):
-            changed.append("meta")
-        _FITS[key] = {"generator": g, "returned_self": returned is g, "data_changed": changed,
-                      "params_before": params_before, "params_after": copy.deepcopy(g.get_params()),
-                      "dataset": ds}
-    return _FITS[key]
-
-
-def _fitted(generator, dataset=None, seed: int = 0):
-    """A fitted copy of ``generator`` (the cached fit, deep-copied so checks cannot interfere)."""
-    return copy.deepcopy(_observed_fit(generator, dataset, seed)["generator"])
-
-
-def _reference_rollout(generator, dataset=None):
-    """The cached fit's rollout of the check batch in the noise-free physics (cached)."""
-    obs = _observed_fit(generator, dataset)
-    if "rollout" not in obs:
-        sub, t_max = _batch(dataset)
-        obs["rollout"] = _rollout(copy.deepcopy(obs["generator"]), sub, t_max)
-    return obs["rollout"]
-
-
-def _batch(dataset, n=N_ROLLOUTS):
-    ds = _data(dataset)
-    sub = ds.subset(np.arange(min(n, len(ds))))
-    return sub, int(1.5 * ds.lengths.max())
-
-
-def _rollout(generator, sub, t_max, env: Environment | None = None, order=None):
-    order = np.arange(len(sub)) if order is None else np.asarray(order)
-    part = sub.subset(order)
-    env = env if env is not None else PhysicsEnv(part, noise=False)
-    return rollout(generator, env, part.context.copy(), part.theta[:, 0].copy(), t_max=t_max)
-
-
-class _ForceOffset(Environment):
-    """Another environment's force with a large, varying offset after the first step."""
-
-    def __init__(self, env):
-        self.env, self.n, self.dt = env, env.n, env.dt
-        self._t = 0
-
-    def reset(self, theta_1):
-        self._t = 0
-        return self.env.reset(theta_1)
-
-    def step(self, theta):
-        self._t += 1
-        return self.env.step(theta) + 0.3 * libm.sin(0.05 * self._t + np.arange(self.n))
-
+from ..data import PourDataset
+from ..methods import TAG_DEFAULTS, Contexts, NotFittedError, TrajectoryGenerator, clone, is_fitted
+from ..sim import PhysicsEnv
+from ..units import PHYSICAL_LIMIT_DEG
+from ._machinery import (_batch, _data, _fitted, _ForceOffset, _name, _observed_fit, _reference_rollout, _rollout,
+                         _same)
 
 # -- the checks ----------------------------------------------------------------------------
 
@@ -165,7 +39,7 @@ def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None 
         assert not unknown, f"{name}: {what} names parameters it does not have: {unknown}"
     unknown = sorted(set(cls._parameter_constraints) - params)
     assert not unknown, f"{name}: _parameter_constraints names parameters it does not have: {unknown}"
-    from .eval.harness import TUNING_BUDGET  # the protocol's, defined once
+    from ..eval.harness import TUNING_BUDGET  # the protocol's, defined once
 
     space = cls.search_space()
     assert len(space) <= TUNING_BUDGET, \
@@ -399,54 +273,3 @@ CHECKS = (check_interface, check_no_work_in_init, check_get_set_params, check_un
           check_rollouts_finite_and_stop, check_deterministic_for_seed, check_fit_idempotent,
           check_batch_order_independent, check_ignores_force_if_declared, check_save_load,
           check_generation_params_not_fitted)
-
-
-def check_generator(generator: TrajectoryGenerator | type, dataset: PourDataset | None = None) -> dict:
-    """Run every check in :data:`CHECKS` on ``generator`` (an instance; or a class, checked
-    with each of its :meth:`get_test_params` sets); raise one ``AssertionError`` listing
-    every failure.
-
-    Returns what the rollout check measured (``stopped``, ``n``, ``mean_length``; a class:
-    its last parameter set's).
-    """
-    if isinstance(generator, type):  # every parameter set it declares for the checks
-        out = {}
-        for params in generator.get_test_params():
-            out = check_generator(generator(**params), dataset)
-        return out
-    failures, measured = [], {}
-    for check in CHECKS:
-        try:
-            out = check(generator, dataset)
-        except AssertionError as exc:
-            failures.append(f"{check.__name__}: {exc}")
-            continue
-        except (Exception, SystemExit) as exc:  # what the harness would record as the job's failure
-            failures.append(f"{check.__name__}: raised {type(exc).__name__}: {exc}")
-            continue
-        if isinstance(out, dict):
-            measured.update(out)
-    if failures:
-        raise AssertionError(f"{_name(generator)} failed {len(failures)} of {len(CHECKS)} checks:\n  "
-                             + "\n  ".join(failures))
-    return measured
-
-
-def parametrize_with_checks(generators: Sequence[TrajectoryGenerator | type], checks: Sequence[Callable] = CHECKS):
-    """A ``pytest.mark.parametrize`` over (generator, check): one test id per method and check,
-    e.g. ``dmp-check_fit_idempotent``.  Generators are given as unfitted instances, or as
-    classes: a class stands for one instance per :meth:`get_test_params` set."""
-    import pytest
-
-    generators = [g(**p) if isinstance(g, type) else g for g in generators
-                  for p in (g.get_test_params() if isinstance(g, type) else [None])]
-    names = [_name(g) for g in generators]
-    ids_for = {}
-    for i, n in enumerate(names):
-        ids_for[i] = n if names.count(n) == 1 else f"{n}{names[:i + 1].count(n)}"
-    params, ids = [], []
-    for i, g in enumerate(generators):
-        for check in checks:
-            params.append((g, functools.partial(check)))
-            ids.append(f"{ids_for[i]}-{check.__name__}")
-    return pytest.mark.parametrize("generator, check", params, ids=ids)
