@@ -1,6 +1,6 @@
-"""A job's key holds what determines its result: the built-ins' keys are the committed
-ones, a plugin's code is in its key, and the parameters a method was built with count even
-where its ``get_params`` leaves them out."""
+"""A job's key holds what determines its result: a plugin's code is in its key, and the
+parameters a method was built with count even where its ``get_params`` leaves them out
+(that the built-ins keep the committed keys is tested on lab draw 0, in test_lab.py)."""
 
 import importlib
 import sys
@@ -11,17 +11,6 @@ import numpy as np
 from pourbench.eval import build_config, plan_jobs
 from pourbench.methods import TrajectoryGenerator, method_code_identity
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_the_built_ins_keep_the_committed_keys(default_dataset):
-    """Planning the committed run on lab draw 0 names exactly its committed job files."""
-    cfg = build_config(run_file=ROOT / "results" / "default" / "run.toml")
-    specs = plan_jobs(default_dataset, "dataset.npz", default_dataset.content_hash(), cfg, ROOT / "results/default", 1)
-    committed = {p.name for p in (ROOT / "results" / "default" / "jobs").glob("*.json")}
-    assert len(specs) == len(committed) == 147
-    assert {s.path.name for s in specs} == committed
-    assert method_code_identity("mean") == {}
 
 
 def _plugin(site: Path, version: str, scale: float, class_name: str = "edited") -> None:

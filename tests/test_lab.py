@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -5,6 +7,8 @@ from pourbench.data import SPLITS, folds, split
 from pourbench.data import ingest, roll_for_tilt, tilt_from_orientation
 from pourbench.eval.metrics import SPILL_TOLERANCE_ML
 from pourbench.sim import PhysicsEnv, static_weight_lbf
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_default_dataset_is_designed_like_a_lab(default_dataset):
@@ -159,3 +163,17 @@ def test_splits_hold_out_elements(default_dataset, name):
         assert 6 <= len(test) <= 10
     assert len(folds(name, default_dataset)) == np.prod(
         [default_dataset.meta[k].nunique() for k in kinds])
+
+
+def test_the_built_ins_keep_the_committed_keys(default_dataset):
+    """Planning the committed run on lab draw 0 names exactly its committed job files (a
+    built-in's key holds no code digest: pourbench's version stands for it)."""
+    from pourbench.eval import build_config, plan_jobs
+    from pourbench.methods import method_code_identity
+
+    cfg = build_config(run_file=ROOT / "results" / "default" / "run.toml")
+    specs = plan_jobs(default_dataset, "dataset.npz", default_dataset.content_hash(), cfg, ROOT / "results/default", 1)
+    committed = {p.name for p in (ROOT / "results" / "default" / "jobs").glob("*.json")}
+    assert len(specs) == len(committed) == 147
+    assert {s.path.name for s in specs} == committed
+    assert method_code_identity("mean") == {}
