@@ -55,3 +55,4 @@ def _single_torch_thread():
     import torch
 
     torch.set_num_threads(1)
+
