@@ -51,8 +51,12 @@ def check_reference(reference: str | PathLike, dataset_hash: str) -> None:
 
     ref_hash = read_run_file(_run_file(reference)).get("data", {}).get("hash")
     if ref_hash is not None and ref_hash != dataset_hash:
+        from ...cpu import cpu_paths
+
+        why = ("; numpy was imported before pourbench, so its AVX-512 kernels drew another lab: import pourbench "
+               "first (before numpy)" if cpu_paths().get("numpy_avx512") else "")
         raise UsageError(f"--against {reference} holds results of dataset {ref_hash}; this run's data is "
-                         f"{dataset_hash}: their numbers cannot be compared")
+                         f"{dataset_hash}: their numbers cannot be compared{why}")
     version = load_comparison(reference, dataset_hash=dataset_hash).version
     if version is not None and version != __version__:
         raise UsageError(f"--against {reference} holds results of pourbench {version}; this is pourbench "
