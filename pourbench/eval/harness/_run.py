@@ -179,7 +179,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
         register_class(name, cls)
     reference_only = frozenset()
     if against is not None:
-        reference_only = frozenset(reference_labels(against))
+        reference_only = frozenset(reference_labels(against)) | {REFERENCE}  # the human reference's too
         reuse = (*reuse, str(against))
         config = config if config is not None else against_config(against, list(methods or {}))
     if config is None:
