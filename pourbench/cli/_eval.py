@@ -16,7 +16,7 @@ from .._utils import atomic_path, atomic_write_text
 from ..data import DEFAULT_FOLDS, SPLITS
 from ._checks import Interrupted, at_least, name_list, note, writable_dir
 from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, against_config, build_config, run_benchmark
-from ..eval.records import job_files, label_by_config, load_comparison, load_records
+from ..eval.records import INVALID_MARK, job_files, label_by_config, load_comparison, load_records
 from ..eval.report import compare_results, make_figures, time_breakdown
 
 
@@ -102,7 +102,8 @@ def _finished_records(results, show: bool = True):
 def _cmd_figures(args):
     records = _finished_records(args.results)
     out = str(writable_dir(args.out or Path(args.results) / "figures", "--out"))
-    split = sorted({r.method for r in label_by_config(records)} - {r.method for r in records})
+    labels = {r.method for r in label_by_config(records)}
+    split = sorted(m for m in labels - {r.method for r in records} if not m.endswith(INVALID_MARK))
     if split:
         note("a method ran with several configurations in this folder; drawn apart as " + ", ".join(split))
     paths = make_figures(records, out)
