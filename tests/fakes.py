@@ -146,6 +146,21 @@ class Spy(_Fake):
         return np.zeros(self.n), np.ones(self.n, bool)
 
 
+def install_entry_point(site, dist: str, version: str, name: str, target: str):
+    """A distribution ``dist`` ``version`` that declares the method entry point ``name =
+    target``, installed by a dist-info folder in ``site`` (put ``site`` on ``sys.path`` or
+    ``PYTHONPATH``); any earlier version of it there is removed.  Returns ``site``."""
+    import shutil
+
+    for old in site.glob(f"{dist.replace('-', '_')}-*.dist-info"):
+        shutil.rmtree(old)
+    info = site / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+    (info / "entry_points.txt").write_text(f"[pourbench.methods]\n{name} = {target}\n")
+    return site
+
+
 def register(monkeypatch, *names):
     """Make the named fakes available through the registry for one test."""
     from pathlib import Path

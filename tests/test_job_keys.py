@@ -10,19 +10,13 @@ import numpy as np
 
 from pourbench.eval import build_config, plan_jobs
 from pourbench.methods import TrajectoryGenerator, method_code_identity
+from tests.fakes import install_entry_point
 
 
 
 def _plugin(site: Path, version: str, scale: float, class_name: str = "edited") -> None:
     """An installed-looking plugin ``edited`` (a dist-info on ``sys.path``), whose omega is ``scale``."""
-    for old in site.glob("*.dist-info"):
-        for f in old.iterdir():
-            f.unlink()
-        old.rmdir()
-    info = site / f"edited_plugin-{version}.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: edited-plugin\nVersion: {version}\n")
-    (info / "entry_points.txt").write_text("[pourbench.methods]\nedited = edited_plugin:Plugin\n")
+    install_entry_point(site, "edited-plugin", version, "edited", "edited_plugin:Plugin")
     (site / "edited_plugin").mkdir(exist_ok=True)
     (site / "edited_plugin" / "__init__.py").write_text("from ._core import Plugin\n")
     (site / "edited_plugin" / "_core.py").write_text(

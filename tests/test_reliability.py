@@ -142,12 +142,9 @@ def test_physics_on_a_dataset_without_ground_truth_is_rejected_before_work(bench
 def _plugin_on_path(tmp_path, name, fit_body):
     """A plugin package installed only by ``PYTHONPATH`` (a dist-info beside the module),
     so that the run's worker processes find it through the entry point like any plugin."""
-    root = tmp_path / "site"
-    (root / f"{name}_plugin-0.0.1.dist-info").mkdir(parents=True)
-    (root / f"{name}_plugin-0.0.1.dist-info" / "METADATA").write_text(
-        f"Metadata-Version: 2.1\nName: {name}-plugin\nVersion: 0.0.1\n")
-    (root / f"{name}_plugin-0.0.1.dist-info" / "entry_points.txt").write_text(
-        f"[pourbench.methods]\n{name} = {name}_plugin:Plugin\n")
+    from tests.fakes import install_entry_point
+
+    root = install_entry_point(tmp_path / "site", f"{name}-plugin", "0.0.1", name, f"{name}_plugin:Plugin")
     (root / f"{name}_plugin.py").write_text(
         "import os\nimport sys\n\nimport numpy as np\n\nfrom pourbench.methods import TrajectoryGenerator\n\n\n"
         f"class Plugin(TrajectoryGenerator):\n    name = {name!r}\n\n"

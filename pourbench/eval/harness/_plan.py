@@ -55,6 +55,12 @@ class JobSpec:
     def name(self) -> str:
         return self.label or self.method
 
+    @property
+    def third_party(self) -> bool:
+        """Whether the job runs code that is not pourbench's own (neither a built-in nor the
+        human reference): its key holds that code's digest, and it runs in a worker process."""
+        return self.method != REFERENCE and not is_builtin(self.method)
+
     def identity(self) -> dict:
         """Everything that determines the job's result, and nothing else: the method's
         config less its result-neutral parameters, the split, fold and seed, the
@@ -69,7 +75,7 @@ class JobSpec:
             ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
         if self.tune:  # what is searched is part of what determines the result
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
-        if self.method != REFERENCE and not is_builtin(self.method):  # a plugin's code is not pourbench's version
+        if self.third_party:  # a plugin's code is not pourbench's version
             ident["code"] = method_code_identity(self.method)
         return ident
 

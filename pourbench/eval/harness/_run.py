@@ -15,7 +15,7 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text, is_leftover_temporary
 from ...data import PourDataError, PourDataset, data_notes, load, save, split, training_notes
 from ...lab import lab_fingerprint, synthetic_dataset
-from ...methods import is_builtin, register_class
+from ...methods import register_class
 from ._against import against_config, check_reference, reference_labels
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
@@ -212,7 +212,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     specs = plan_jobs(ds, ds_path, dataset_hash, config, out, threads)
     if job_timeout:
         specs = [dataclasses.replace(s, timeout_s=float(job_timeout)) for s in specs]
-    isolate = not all(s.method == REFERENCE or is_builtin(s.method) for s in specs)
+    isolate = any(s.third_party for s in specs)
     report = RunReport(out, notes=notes)
     # a process killed mid-write leaves its temporary file (never a result): clear them, and nothing else
     for leftover in list((out / "jobs").glob(".*")) + list((out / "cache").glob(".*")):
