@@ -1,7 +1,8 @@
-"""The codebase's shape: one-way imports, a curated public API used by tests and benchmarks."""
+"""The codebase's shape: one-way imports, a curated public API, one import path per public name."""
 
 import ast
 import importlib
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -135,21 +136,67 @@ def _import_nodes(folder: str):
                 yield path, node
 
 
-@pytest.mark.parametrize("folder", ["tests", "benchmarks", "examples"])
-def test_tests_and_benchmarks_use_only_public_names(folder):
-    offenders = []
+def _from_imports(folder: str):
+    """(where, module, name) for every ``from pourbench... import name`` in ``folder``."""
     for path, node in _import_nodes(folder):
-        targets = []
-        if isinstance(node, ast.Import):
-            targets = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
-            targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-        for t in targets:
-            # __version__ and other dunders are public by convention
-            private = [p for p in t.split(".") if p.startswith("_") and not p.endswith("__")]
-            if t.startswith("pourbench") and private:
-                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {t}")
+        if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "pourbench":
+            for alias in node.names:
+                yield f"{path.relative_to(ROOT)}:{node.lineno}", node.module, alias.name
+
+
+def _private(module: str) -> bool:
+    # __version__ and other dunders are public by convention
+    return any(p.startswith("_") and not p.endswith("__") for p in module.split("."))
+
+
+def _is_submodule(mod, name: str) -> bool:
+    return hasattr(mod, "__path__") and importlib.util.find_spec(f"{mod.__name__}.{name}") is not None
+
+
+def _public_home(name: str, obj) -> str | None:
+    """The public package whose ``__all__`` lists ``name`` as ``obj``, if any."""
+    for package in PUBLIC:
+        mod = importlib.import_module(package)
+        if name in mod.__all__ and getattr(mod, name) is obj:
+            return package
+    return None
+
+
+def test_the_example_plugin_uses_only_public_names():
+    """A plugin author's code, as a newcomer would write it: nothing private."""
+    offenders = [f"{where} imports {module}.{name}" for where, module, name in _from_imports("examples")
+                 if _private(f"{module}.{name}")]
+    offenders += [f"{path.relative_to(ROOT)}:{node.lineno} imports {a.name}"
+                  for path, node in _import_nodes("examples") if isinstance(node, ast.Import)
+                  for a in node.names if a.name.startswith("pourbench") and _private(a.name)]
     assert not offenders, "\n".join(offenders)
+
+
+@pytest.mark.parametrize("folder", ["tests", "benchmarks"])
+def test_tests_and_benchmarks_import_each_name_from_its_one_path(folder):
+    """Tests and benchmarks may import private modules (as scikit-learn's tests do), but a
+    public name comes from its public path, and a public path gives only what its
+    ``__all__`` lists (never a name kept there for one release, or one it merely imports)."""
+    offenders = []
+    for where, module, name in _from_imports(folder):
+        mod = importlib.import_module(module)
+        if name == "*" or name.startswith("__") or _is_submodule(mod, name):
+            continue
+        if not _private(module):
+            if name not in getattr(mod, "__all__", ()):
+                offenders.append(f"{where}: {module}.{name} is not in {module}.__all__")
+            continue
+        home = _public_home(name, getattr(mod, name, None))
+        if home is not None:
+            offenders.append(f"{where}: {name} is public: import it from {home}, not {module}")
+    assert not offenders, "\n".join(offenders)
+
+
+def test_the_import_path_check_can_fail():
+    registry = importlib.import_module("pourbench.methods._registry")
+    assert _public_home("get_method", registry.get_method) == "pourbench.methods"
+    assert _public_home("_plugin_entries", registry._plugin_entries) is None
+    assert _private("pourbench.eval.metrics._dtw") and not _private("pourbench.__version__")
 
 
 @pytest.mark.parametrize("package", PUBLIC)
