@@ -6,6 +6,7 @@ import pytest
 
 from pourbench.methods import Contexts, get_method
 from pourbench.methods import flow_rate, lowpass, poured_fraction
+from pourbench.methods._phase_bc_rows import segments, training_rows
 
 
 def test_lowpass_and_flow_rate_match_the_step_by_step_recursion():
@@ -37,8 +38,8 @@ def test_a_rollout_reads_the_inputs_the_network_was_trained_on(cup_fit):
     # prediction on that demonstration's training rows: one feature function for both
     m, train, _ = cup_fit
     rec = train.recorded()
-    i = next(k for k, seg in enumerate(m._segments(rec)) if seg is not None)
-    t0, peak, _ = m._segments(rec)[i]
+    i = next(k for k, seg in enumerate(segments(rec)) if seg is not None)
+    t0, peak, _ = segments(rec)[i]
     one = rec.subset([i])
     m.reset(Contexts(z=one.context, theta_1=one.theta[:, 0], f_1=one.force[:, 0], t_max=one.t_max))
     m._rest[:] = t0
@@ -51,7 +52,7 @@ def test_a_rollout_reads_the_inputs_the_network_was_trained_on(cup_fit):
 
     params = m.get_params()
     m.set_params(row_step=1, copies=0)  # the clean rows, every step
-    _, X, _, _, _, _ = m._rows(one, np.random.default_rng(0))
+    _, X, _, _, _, _ = training_rows(m, one, np.random.default_rng(0))
     m.set_params(**params)
     with torch.no_grad():
         chunks = m.velocity_net_(torch.from_numpy(X[: peak - 1 - t0])).numpy() * m.omega_scale_
@@ -107,7 +108,7 @@ def _clean_rows(m, rec):
     """The rows without offset copies, every step (as the first of the fit's copies)."""
     params = m.get_params()
     m.set_params(row_step=1, copies=0)
-    rows = m._rows(rec, np.random.default_rng(0))
+    rows = training_rows(m, rec, np.random.default_rng(0))
     m.set_params(**params)
     return rows
 
@@ -120,14 +121,14 @@ def test_the_shuffled_force_is_the_nearest_other_demonstration_rescaled_to_this_
         m.reset(Contexts(z=data.context, theta_1=data.theta[:, 0], f_1=data.force[:, 0], t_max=data.t_max))
         m.set_params(force_input="sensed")
         # the donor computed here: the nearest valid training demonstration but itself
-        valid = [i for i, seg in enumerate(m._segments(rec)) if seg is not None]
+        valid = [i for i, seg in enumerate(segments(rec)) if seg is not None]
         zs = (rec.context[valid] - rec.context.mean(0)) / (rec.context.std(0) + 1e-9)
         for k in range(len(data)):
             zk = (data.context[k] - rec.context.mean(0)) / (rec.context.std(0) + 1e-9)
             d = ((zs - zk) ** 2).sum(1)
             d[d == 0] = np.inf
             j = int(np.argmin(d))
-            t0 = m._segments(rec)[valid[j]][0]
+            t0 = segments(rec)[valid[j]][0]
             donor = rec.force[valid[j], t0:rec.lengths[valid[j]]]
             # its q under this trial's f_init and f_final is the donor's own q
             np.testing.assert_allclose(poured_fraction(m._donor_force[k, :donor.size], data.context[k]),
@@ -145,7 +146,7 @@ def test_the_force_blind_twin_reads_the_training_average_progress_and_no_force(s
     # the average profile computed here: every valid demonstration's q from its rows' first
     # step, padded with its last value, averaged over the demonstrations
     gain = smoothing_gain(rec.dt, m.smooth_s)
-    segs = [(i, s) for i, s in enumerate(m._segments(rec)) if s is not None]
+    segs = [(i, s) for i, s in enumerate(segments(rec)) if s is not None]
     qs = [poured_fraction(lowpass(rec.force[i, :rec.lengths[i]], gain), rec.context[i])[s[0]:] for i, s in segs]
     width = max(q.size for q in qs)
     profile = np.mean([np.concatenate([q, np.full(width - q.size, q[-1])]) for q in qs], axis=0)
@@ -173,7 +174,7 @@ def test_the_raw_force_variant_reads_the_force_scaled_by_training_constants(smal
     assert m.force_center_ == pytest.approx(rec.context[:, 0].mean())
     assert m.force_scale_ == pytest.approx((rec.context[:, 0] - rec.context[:, 2]).mean())
     _, X, _, _, _, _ = _clean_rows(m, rec)
-    i, (t0, _, settle) = next((i, s) for i, s in enumerate(m._segments(rec)) if s is not None)
+    i, (t0, _, settle) = next((i, s) for i, s in enumerate(segments(rec)) if s is not None)
     smoothed = lowpass(rec.force[i, :rec.lengths[i]], smoothing_gain(rec.dt, m.smooth_s))
     np.testing.assert_allclose(X[:settle - t0, 1], ((smoothed - m.force_center_) / m.force_scale_)[t0:settle],
                                rtol=1e-5, atol=1e-6)

@@ -6,7 +6,7 @@ pourbench imports); ``_contextual`` (regression on ``z``, the parametric open-lo
 <- ``_baselines``; ``_presets`` <- ``_networks`` (the paper's LSTMs and their training) <-
 ``_learned_force`` (``frc`` and its environment) <- ``_lstm``; ``_final_rest`` (where a
 demonstration is over: ``_lstm``, ``_phase_bc``); ``_progress`` (q and dq/dt from the
-force) <- ``_phase_bc``; ``_force_servo``;
+force) <- ``_phase_bc_rows`` (its training rows) <- ``_phase_bc``; ``_force_servo``;
 ``_validation`` (declared parameter constraints); ``_registry`` (names -> classes, imported
 lazily; the one list of built-ins).
 

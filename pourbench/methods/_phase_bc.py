@@ -60,31 +60,18 @@ import zlib
 
 import numpy as np
 import torch
-from scipy.signal import lfilter
 from torch import nn
 
 from .. import _libm as libm
 from ._base import Contexts, TrajectoryGenerator
-from ._final_rest import REST_DEG, stop_labels
-from ._progress import flow_rate, lowpass, poured_fraction, smoothing_gain
+from ._final_rest import REST_DEG
+from ._phase_bc_rows import training_rows
+from ._progress import poured_fraction, smoothing_gain
 from ._validation import Interval, Options
 
-ONSET_DEG = 0.1  # the motion has begun (the tracker's noise at rest is ~0.02 deg)
-LEAD_STEPS = 3  # training rows start this many steps before the tilt clears ONSET_DEG
-TILT_NOISE_S = 0.5  # correlation time of the tilt offsets
-SECOND_POUR_DEG = 3.0  # a demonstration that tilts on by this much after its peak poured twice
 N_CONTEXT = 8
 Z_COLUMNS = slice(4, 4 + N_CONTEXT)  # z's columns in both networks' inputs (after tilt, q, flow, clock)
 _REST, _FORWARD, _RETURN, _HOLD = 0, 1, 2, 3
-
-
-def _pad_last(rows: list) -> np.ndarray:
-    """``(n, max length)``: each row padded with its last value."""
-    out = np.empty((len(rows), max(len(r) for r in rows)))
-    for k, r in enumerate(rows):
-        out[k, :len(r)] = r
-        out[k, len(r):] = r[-1]
-    return out
 
 
 def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Module:
@@ -219,94 +206,6 @@ class PhaseBCPolicy(TrajectoryGenerator):
             return state
         return np.column_stack([state, returning, return_s / 2.0]).astype(np.float32)
 
-    def _segments(self, train):
-        """Per demonstration: motion start, peak (the return begins), set-down, or None."""
-        settle = np.argmax(stop_labels(train.theta, train.lengths, 1), axis=1)
-        out = []
-        for i, L in enumerate(train.lengths):
-            rel = train.theta[i, :L] - train.theta[i, 0]
-            moving = np.flatnonzero(np.abs(rel) > ONSET_DEG)
-            if moving.size == 0 or rel.max() < 5.0:
-                out.append(None)
-                continue
-            # the force moves as the cup starts to turn, before the tilt clears the tracker's
-            # noise: the rows start LEAD_STEPS earlier, where a rollout at rest starts too
-            t0, peak = max(int(moving[0]) - LEAD_STEPS, 0), int(np.argmax(rel))
-            after = rel[peak:]
-            if np.max(after - np.minimum.accumulate(after)) > SECOND_POUR_DEG or settle[i] <= peak:
-                out.append(None)
-                continue
-            out.append((t0, peak, int(settle[i])))
-        return out
-
-    def _tilt_offsets(self, n: int, dt: float, rng) -> np.ndarray:
-        """An AR(1) offset of the tilt input (std ``tilt_noise`` deg, ``TILT_NOISE_S`` correlation)."""
-        keep = libm.exp(-dt / TILT_NOISE_S)
-        e = rng.normal(0.0, self.tilt_noise * np.sqrt(1 - keep ** 2), n)
-        e[0] = rng.normal(0.0, self.tilt_noise)
-        return lfilter([1.0], [1.0, -keep], e)
-
-    def _rows(self, train, rng):
-        """The training rows: (the fitted state they imply (the demonstrated limits, the
-        progress constants), velocity inputs, velocity targets ``(rows, chunk)``, switch
-        inputs, switch labels, copy-the-last-velocity MSE).  Sets nothing on ``self``."""
-        dt = float(train.dt)
-        gain = smoothing_gain(dt, self.smooth_s)
-        flow_steps = max(1, int(round(self.flow_s / dt)))
-        demos = [(i, seg) for i, seg in enumerate(self._segments(train)) if seg is not None]
-        if not demos:
-            raise ValueError("phase-bc: no training demonstration with a pour (a tilt of 5 deg or more)")
-        smoothed = {i: lowpass(train.force[i, :int(train.lengths[i])], gain) for i, _ in demos}
-        # every demonstration's force from the step its rows start: the donors of
-        # force_input="shuffled" and the source of the force-blind twin's average profile
-        onset_force = _pad_last([train.force[i, t0:int(train.lengths[i])] for i, (t0, _, _) in demos])
-        onset_q = _pad_last([poured_fraction(smoothed[i][t0:], train.context[i]) for i, (t0, _, _) in demos])
-        progress = {"onset_force_": onset_force.astype(np.float32),
-                    "onset_context_": train.context[[i for i, _ in demos]].astype(np.float64),
-                    "average_progress_": onset_q.mean(0), "force_center_": float(train.context[:, 0].mean()),
-                    "force_scale_": float(np.maximum(train.context[:, 0] - train.context[:, 2], 1e-6).mean())}
-        average = progress["average_progress_"]
-        average_flow = flow_rate(average, flow_steps, dt)
-        X, V, W, S, copy_err = [], [], [], [], []
-        rests, holds, forward_s, peaks = [], [], [], []
-        for i, (t0, peak, settle) in demos:
-            L = int(train.lengths[i])
-            th = train.theta[i, :L]
-            z = train.context[i]
-            t = np.arange(t0, settle)
-            if self.progress_input == "average":
-                since = np.minimum(t - t0, average.size - 1)
-                q, flow = average[since], average_flow[since]
-            else:
-                signal = self._signal(smoothed[i], z, progress)
-                q, flow = signal[t], flow_rate(signal, flow_steps, dt)[t]
-            clock = (t - t0) * dt
-            returning = (t >= peak).astype(np.float32)
-            return_s = np.where(t >= peak, (t - peak) * dt, 0.0)
-            z_rows = np.repeat(self._z_std(z[None]), t.size, 0)
-            omega = np.diff(th, append=th[-1])
-            ahead = omega[np.minimum(t[:, None] + np.arange(self.chunk)[None, :], L - 1)]
-            offsets = [np.zeros(t.size)] + [self._tilt_offsets(t.size, dt, rng) for _ in range(self.copies)]
-            for k, offset in enumerate(offsets):
-                # every row_step-th step: rows 1/60 s apart are near copies of each other
-                r = slice(int(rng.integers(self.row_step)) if k else 0, None, self.row_step)
-                state = self._state(th[t[r]] - th[0] + offset[r], q[r], flow[r], clock[r], z_rows[r])
-                X.append(self._velocity_input(state, returning[r], return_s[r]))
-                S.append(state)
-                W.append(returning[r])
-                # an offset tilt steers back toward the demonstration (DART without an expert)
-                V.append(ahead[r] - (1.0 - libm.exp(-dt / self.correction_s)) * offset[r, None])
-            copy_err.append((omega[t] - omega[np.maximum(t - 1, 0)]) ** 2)
-            rests.append(t0)
-            holds.append(L - settle)
-            forward_s.append((peak - t0) * dt)
-            peaks.append(th[peak] - th[0])
-        limits = {"rest_steps_": np.asarray(rests), "hold_steps_": np.asarray(holds),
-                  "max_forward_s_": float(np.max(forward_s)), "max_excursion_": float(np.max(peaks)),
-                  "n_skipped_": len(train) - len(rests), **progress}
-        return (limits, np.concatenate(X), np.concatenate(V).astype(np.float32), np.concatenate(S),
-                np.concatenate(W).astype(np.float32), float(np.mean(np.concatenate(copy_err))))
-
     def _signal(self, f_smooth, z, fitted=None):
         """The progress signal read from the smoothed force: ``q``, or (``progress_input="raw"``)
         the force itself, centred and scaled by training-set constants (``fitted``'s, default
@@ -323,7 +222,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
         self.dt_ = float(train.dt)
         self.z_mean_ = train.context.mean(0)
         self.z_scale_ = train.context.std(0) + 1e-9
-        limits, X, V, S, W, copy_mse = self._rows(train, np.random.default_rng([seed, 1]))
+        limits, X, V, S, W, copy_mse = training_rows(self, train, np.random.default_rng([seed, 1]))
         for name, value in limits.items():
             setattr(self, name, value)
         self.omega_scale_ = float(V[:, 0].std()) or 1.0
