@@ -3,14 +3,16 @@ validation that tunes every method the same way, and robustness over lab draws.
 
 Modules: ``_tuning`` (the inner validation) <- ``_plan`` (folds, jobs and their keys, the
 schedule; reads the methods' tags); ``_judge`` (where closed loop is judged: the physics or
-the shared learned ``frc``) <- ``_jobs`` (one job under supervision, the shared caches) <-
+the shared learned ``frc``) <- ``_caches`` (the dataset, the test DTW matrix and the tuning's
+choice, shared by jobs) <- ``_jobs`` (one job under supervision) <-
 ``_executors`` (this process, loky workers or Dask; the progress bar) <- ``_run`` (a whole
 run: dataset, resume, outputs) <- ``_robustness``; ``_runfile`` (the checked request of a
 run: :class:`RunConfig`) <- ``_against`` (a new method beside a reference folder).
 """
 
 from ._against import against_config, check_reference, reference_labels
-from ._jobs import JobTimeout, MethodInterrupt, demo_dtw_matrix, run_job, tuned_params
+from ._caches import demo_dtw_matrix, tuned_params
+from ._jobs import JobTimeout, MethodInterrupt, run_job
 from ._judge import JUDGE_SEED, force_model, judge_environment, resolve_env
 from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_jobs, runnable_folds, spread_folds
 from ._robustness import run_robustness

@@ -1,23 +1,19 @@
-"""One job: fit, roll out, score, write its record; and the caches jobs share.
+"""One job under supervision: fit, roll out, score, write its record.
 
 Every job writes one JSON file atomically into ``OUT/jobs/`` named by its key
-(:meth:`~pourbench.eval.harness.JobSpec.key`).  The test-vs-test DTW matrix of each
-(split, fold), the tuning's choice and the learned frc environment are cached in
-``OUT/cache/``.
+(:meth:`~pourbench.eval.harness._plan.JobSpec.key`).  What jobs share (the dataset, the
+test-vs-test DTW matrix, the tuning's choice) is in :mod:`._caches`; the learned frc
+environment is cached by :mod:`._judge`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import json
 import os
 import signal
 import threading
 import time
 import traceback
-from collections.abc import Sequence
-from os import PathLike as _OsPathLike
 from pathlib import Path
 
 import numpy as np
@@ -25,78 +21,20 @@ from filelock import FileLock, Timeout
 
 from ... import __version__
 from ..._cpu import cpu_paths
-from ..._utils import atomic_path, atomic_write_text, retain_freed_memory
-from ...data import PourDataset, load, split
+from ..._utils import retain_freed_memory
+from ...data import split
 from ...methods import get_method, get_method_class, register_class, rollout
 from ..metrics import (N_BOOT, dtw_matrix, h2_distances, h2_every_pair, has_ground_truth, histogram, matrix_scores,
                        not_available, out_of_range, outcome, resample_counts, resample_key, rollout_ending, summarise,
                        units, w1_ratio_replicates)
 from ..records import JobRecord, read_job, write_job
-from ._judge import cache_path, judge_environment, validation_for
+from ._caches import cached_dataset, demo_dtw_matrix, tuned_params
+from ._judge import judge_environment, validation_for
 from ._plan import JobSpec
 from ._reference import REFERENCE, reference_rollout
-from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, horizon_steps, select_checkpoint, tune
+from ._tuning import horizon_steps, select_checkpoint
 
 N_EXAMPLES = 6
-PathLike = str | _OsPathLike
-
-
-_DATASETS: dict = {}
-
-
-def register_dataset(path: str, dataset: PourDataset) -> None:
-    """Let jobs in this process use ``dataset`` for ``path`` without reading it again."""
-    _DATASETS[path] = dataset
-
-
-def _dataset(path):
-    if path not in _DATASETS:
-        # the run checked the data's ranges before any job (with the user's limits)
-        _DATASETS[path] = load(path, limits=None)
-    return _DATASETS[path]
-
-
-def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fold: Sequence[str],
-                    dataset_hash: str, n_jobs: int | None = None) -> np.ndarray:
-    """DTW between every pair of test trials of (split, fold), cached on disk."""
-    p = cache_path(out_dir, "h1", split_name, fold, dataset_hash, ".npy")
-    if p.exists():
-        try:
-            return np.load(p, allow_pickle=False)
-        except Exception:
-            p.unlink()
-    _, test = split(dataset, split_name, fold)
-    D = dtw_matrix(test.theta_list(), n_jobs=n_jobs)
-    with atomic_path(p, suffix=".npy") as tmp:
-        with open(tmp, "wb") as fh:
-            np.save(fh, D)
-    return D
-
-
-def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
-    """The job's tuned parameters: chosen once per (method config, split, fold) with
-    :data:`~pourbench.eval._tuning.TUNING_SEED` and shared by every seed (the seeds
-    measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
-    ident = {"config": spec.config, "tuning": candidates(spec.method, spec.params), "budget": TUNING_BUDGET,
-             "version": __version__, "horizon_s": spec.horizon_s}
-    if spec.env != "physics":  # (the physics' key stays what it was)
-        ident["env"], ident["frc_preset"] = spec.env, spec.preset
-    ident = json.dumps(ident, sort_keys=True)
-    digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
-    p = cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    with FileLock(str(p) + ".lock"):
-        if p.exists():
-            try:
-                got = json.loads(p.read_text())
-                return got["params"], {**got["record"], "cached": True}
-            except (ValueError, KeyError):
-                p.unlink()
-        params, record = tune(spec.method, spec.params, train, spec.split, TUNING_SEED,
-                              validation=validation_for(spec, has_ground_truth(train)))
-        atomic_write_text(p, json.dumps({"params": params, "record": record}, default=float))
-    return params, record
-
 
 PARENT_PID_VARIABLE = "POURBENCH_PARENT_PID"
 _watching = False
@@ -320,7 +258,7 @@ def _fill_record(spec: JobSpec, record: JobRecord) -> None:
     _configure_worker(spec.threads)
     if spec.method_class is not None:  # a script's or notebook's class, known here by what the run sent
         register_class(spec.method, spec.method_class)
-    ds = _dataset(spec.dataset_path)
+    ds = cached_dataset(spec.dataset_path)
     ground_truth = has_ground_truth(ds)
     train, test = split(ds, spec.split, spec.fold)
     D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)

@@ -19,7 +19,8 @@ from ...methods import register_class
 from ._against import against_config, check_reference, reference_labels
 from ..records import read_job
 from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
-from ._jobs import PARENT_PID_VARIABLE, demo_dtw_matrix, register_dataset
+from ._caches import demo_dtw_matrix, register_dataset
+from ._jobs import PARENT_PID_VARIABLE
 from ._executors import execute, finished, running_jobs_bar
 from ._judge import resolve_env
 from ._reference import REFERENCE
