@@ -138,8 +138,9 @@ def test_a_plugin_that_cannot_be_imported_is_a_usage_error(monkeypatch, capsys, 
         return get_method_class(name)
 
     # the registry as a run file's check sees it: one installed plugin whose import fails
-    monkeypatch.setattr("pourbench.eval.harness._runfile.available_methods", lambda: list(BUILTINS) + ["broken"])
-    monkeypatch.setattr("pourbench.eval.harness._runfile.get_method_class", broken)
+    for module in ("_runfile", "_runconfig"):
+        monkeypatch.setattr(f"pourbench.eval.harness.{module}.available_methods", lambda: list(BUILTINS) + ["broken"])
+    monkeypatch.setattr("pourbench.eval.harness._runconfig.get_method_class", broken)
     assert main(["run", "--no-reference", "--methods", "broken", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "method 'broken' (a plugin) cannot be imported: No module named 'broken_pkg'" in err

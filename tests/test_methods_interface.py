@@ -178,7 +178,7 @@ def test_without_torch_a_torch_method_and_the_learned_environment_name_the_extra
     from pourbench.methods import BUILTINS, TORCH_METHODS, get_method_class
 
     assert TORCH_METHODS == tuple(n for n in BUILTINS if get_method_class(n).get_tag("requires_torch"))
-    monkeypatch.setattr("pourbench.eval.harness._runfile.torch_available", lambda: False)
+    monkeypatch.setattr("pourbench.eval.harness._runconfig.torch_available", lambda: False)
     with pytest.raises(UsageError, match=r"method 'lstm' needs torch, which is not installed: pip install "
                                          r"'pourbench\[torch\]'"):
         build_config(methods=["dmp", "lstm"], splits=["cup"])

@@ -6,8 +6,9 @@ schedule; reads the methods' tags); ``_judge`` (where closed loop is judged: the
 the shared learned ``frc``) <- ``_caches`` (the dataset, the test DTW matrix and the tuning's
 choice, shared by jobs) <- ``_jobs`` (one job under supervision) <-
 ``_executors`` (this process, loky workers or Dask; the progress bar) <- ``_run`` (a whole
-run: dataset, resume, outputs) <- ``_robustness``; ``_runfile`` (the checked request of a
-run: :class:`RunConfig`) <- ``_against`` (a new method beside a reference folder).
+run: dataset, resume, outputs) <- ``_robustness``; ``_runconfig`` (the checked request of a
+run: :class:`RunConfig`) <- ``_runfile`` (a run file and the command line combined:
+:func:`build_config`) <- ``_against`` (a new method beside a reference folder).
 """
 
 from ._against import against_config, check_reference, reference_labels
@@ -18,7 +19,8 @@ from ._plan import MIN_TEST_TRIALS, JobSpec, job_params, longest_first, plan_job
 from ._robustness import run_robustness
 from ._executors import running_jobs_bar
 from ._run import DEFAULT_OUT, RunReport, materialise_dataset, run_benchmark
-from ._runfile import ENVS, RunConfig, UsageError, build_config, parse_value, read_run_file
+from ._runconfig import ENVS, RunConfig, UsageError
+from ._runfile import build_config, parse_value, read_run_file
 from ._tuning import (HORIZON_S, TUNING_BUDGET, TUNING_SEED, Validation, candidates, choose, horizon_steps, inner_fold,
                       inner_split, select_checkpoint, tune, validation_scores)
 

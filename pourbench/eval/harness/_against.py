@@ -14,7 +14,8 @@ from os import PathLike
 from pathlib import Path
 
 from ... import __version__
-from ._runfile import RunConfig, UsageError, build_config, read_run_file
+from ._runconfig import RunConfig, UsageError
+from ._runfile import build_config, read_run_file
 
 __all__ = ["against_config", "check_reference", "reference_labels"]
 

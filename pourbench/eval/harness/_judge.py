@@ -26,7 +26,7 @@ from ...data import PourDataset
 from ...methods import TORCH_EXTRA, torch_available
 from ...sim import PhysicsEnv
 from ..metrics import has_ground_truth, missing_ground_truth
-from ._runfile import UsageError
+from ._runconfig import UsageError
 from ._tuning import Validation
 
 #: the judge's frc seed; job seeds count up from 0, so a method's own frc is never its twin

@@ -25,7 +25,7 @@ from ._executors import execute, finished, running_jobs_bar
 from ._judge import resolve_env
 from ._reference import REFERENCE
 from ._plan import MIN_TEST_TRIALS, longest_first, plan_jobs, runnable_folds
-from ._runfile import RunConfig
+from ._runconfig import RunConfig
 
 log = logging.getLogger("pourbench")
 DEFAULT_OUT = Path("results") / "local" / "default"  # git-ignored: a run never writes a committed folder by default
