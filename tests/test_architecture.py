@@ -218,6 +218,13 @@ def test_every_builtin_generator_class_is_public():
         assert getattr(methods, cls_name) is methods.get_method_class(name)
 
 
+def test_no_module_is_over_400_lines():
+    """A module a newcomer reads in one sitting; one that grows past it is split along a seam."""
+    long = {p.relative_to(ROOT).as_posix(): n for p in sorted(PACKAGE.rglob("*.py"))
+            if (n := len(p.read_text().splitlines())) > 400}
+    assert not long, f"modules over 400 lines: {long}"
+
+
 def test_no_test_like_names_in_the_package():
     """pytest would collect a ``test_*`` function imported into a test module."""
     offenders = []

@@ -2,7 +2,8 @@
 recorded as raw sensor streams and ingested by :mod:`pourbench.data` as a real lab's would be.
 
 Modules: ``_demonstrator`` (the lab's people: feedback policies on what a person senses)
-<- ``_synthetic`` (the lab's design: cups, containers, sessions, batches; its streams);
+<- ``_synthetic`` (the lab's design: cups, containers, sessions, batches; the lab run);
+``_sensors`` (the raw streams its instruments record) <- ``_synthetic``, ``_again``;
 ``_lab_v1/`` (the first lab, frozen verbatim so that its dataset reproduces bit for bit);
 ``_again`` (each trial demonstrated again: the human reference of the report).
 The lab is the benchmark's ground truth; methods never see it (``PourDataset.recorded()``).

@@ -26,8 +26,9 @@ import pandas as pd
 from ..data import PourDataset, ingest
 from ..sim import HIDDEN_FIELDS, PourParams
 from ..units import LAB_DT
-from ._synthetic import (CONTAINERS, MAX_SECONDS, MIN_SECONDS, TRIAL_CONDITIONS, _experience, _raw_streams,
-                         _simulate, _widen, trial_conditions)
+from ._sensors import raw_streams
+from ._synthetic import (CONTAINERS, MAX_SECONDS, MIN_SECONDS, TRIAL_CONDITIONS, _experience, _simulate, _widen,
+                         trial_conditions)
 
 __all__ = ["demonstrate_again", "AGAIN_STREAM", "MAX_REDO_ROUNDS"]
 
@@ -93,7 +94,7 @@ def demonstrate_again(dataset: PourDataset, seed: int = 0) -> tuple[PourDataset,
     meta["v_poured_ml"] = state.in_container / 1000.0
     meta["v_spilled_ml"] = state.spilled / 1000.0
     meta["v_final_ml"] = state.volume / 1000.0
-    raws = _raw_streams(meta, params, theta, force, n_steps, state.volume, s_raw)
+    raws = raw_streams(meta, params, theta, force, n_steps, state.volume, s_raw)
     cols = [c for c in dataset.meta.columns if c in meta.columns]
     again = ingest(raws, meta=meta[cols].copy(), source=f"demonstrated again ({dataset.source}, seed {seed})")
     again.lab = dataset.lab

@@ -7,9 +7,9 @@ material per session.  Each trial has hidden conditions that only the force reve
 (:func:`hidden_conditions`): the cup's lip, the batch's friction and packing, the
 container's catch, a dry or wetted lip, the ice's piece sizes, where the stream is aimed.
 The demonstrators (:mod:`pourbench.sim._demonstrator`) and the physics are simulated
-together at 1 kHz, the lab's raw streams are synthesised (force/torque with sensor noise
-at 1 kHz, tracker at 60 Hz with its noise) and then ingested exactly as recorded data
-would be (:mod:`pourbench.data._ingest`).  The model and the sources of its ranges are in
+together at 1 kHz, the lab's raw streams are synthesised (:mod:`._sensors`: force/torque
+with sensor noise at 1 kHz, tracker at 60 Hz with its noise) and then ingested exactly as
+recorded data would be (:mod:`pourbench.data._ingest`).  The model and the sources of its ranges are in
 ``docs/design.md``.  ``lab="v1"`` runs the frozen first lab (:mod:`._lab_v1`).
 """
 
@@ -24,10 +24,11 @@ import pandas as pd
 
 from .. import _libm as libm
 from .._utils import child_seeds
-from ..data import DEFAULT_FOLDS, LEVEL_SAMPLES, PourDataset, RawTrial, ingest, roll_for_tilt
+from ..data import DEFAULT_FOLDS, PourDataset, RawTrial, ingest
 from ..sim import HIDDEN_FIELDS, MATERIALS, PourParams, cup_table
-from ..units import FT_NOISE_N, G_MM, G_SI, LAB_DT, TRACKER_HZ
+from ..units import G_MM, LAB_DT
 from ._demonstrator import SUBJECTS, PolicyParams, simulate_demonstrations
+from ._sensors import raw_streams
 
 LAB_VERSIONS = ("v1", "v2")
 LAB_VERSION = "v2"
@@ -64,10 +65,6 @@ CONTAINERS = (
     Container("ctn10", 140, 120),
 )
 MATERIAL_NAMES = ("water", "beans", "ice")
-
-TORQUE_NOISE_NM = 0.0004
-TRACKER_ANGLE_NOISE = 0.01  # deg (the tracker's resolution)
-TRACKER_POS_NOISE = 0.2  # mm
 
 N_SESSIONS = 6
 SUBJECT_SHARE = (0.42, 0.33, 0.25)
@@ -250,55 +247,6 @@ def _policies(meta: pd.DataFrame, seed, experience: np.ndarray | None = None) ->
     )
 
 
-def _level_block(mass_kg, rng, torque_arm_m):
-    """500 samples of the sensor holding a still, level cup of ``mass_kg``."""
-    f = np.zeros((LEVEL_SAMPLES, 6))
-    f[:, 2] = mass_kg * G_SI
-    f[:, 4] = -mass_kg * G_SI * torque_arm_m
-    f[:, :3] += rng.normal(0, FT_NOISE_N, (LEVEL_SAMPLES, 3))
-    f[:, 3:] += rng.normal(0, TORQUE_NOISE_NM, (LEVEL_SAMPLES, 3))
-    return f
-
-
-def _raw_streams(meta, params, theta_1k, force_1k, n_steps, final_volume, seed) -> list[RawTrial]:
-    raws = []
-    for i, ss in enumerate(child_seeds(seed, len(meta))):
-        rng = np.random.default_rng(ss)
-        row = meta.iloc[i]
-        n = int(n_steps[i])
-        arm = row.r_top_mm / 1000.0
-        cup_kg = row.mass_g / 1000.0
-        ft = np.zeros((n, 6))
-        ft[:, :3] = force_1k[i, :n] + rng.normal(0, FT_NOISE_N, (n, 3))
-        # torque about the sensor from the content's weight acting at the cup's side
-        ft[:, 4] = -force_1k[i, :n, 2] * arm + force_1k[i, :n, 0] * (row.height_mm / 2000.0)
-        ft[:, 3:] += rng.normal(0, TORQUE_NOISE_NM, (n, 3))
-        full_kg = cup_kg + params.rho[i] * row.v_init_ml / 1000.0
-        final_kg = cup_kg + params.rho[i] * final_volume[i] / 1e6
-        # tracker at 60 Hz on the pour's clock
-        m = int(np.floor((n - 1) * LAB_DT * TRACKER_HZ)) + 1
-        t = np.arange(m) / TRACKER_HZ
-        theta = np.interp(t, np.arange(n) * LAB_DT, theta_1k[i, :n])
-        pitch = rng.normal(0, 1.0) + 0.8 * libm.sin(2 * np.pi * t / rng.uniform(3, 6))
-        yaw = rng.uniform(-20, 20) + rng.normal(0, 0.3) * t
-        roll = roll_for_tilt(theta, pitch)
-        lever_mm = params.lever_m[i] * 1000.0
-        pos = np.stack([lever_mm * libm.cos(np.radians(theta)), np.zeros(m),
-                        -lever_mm * libm.sin(np.radians(theta))], axis=1) + rng.normal(0, TRACKER_POS_NOISE, (m, 3))
-        ang = np.stack([yaw, pitch, roll], axis=1) + rng.normal(0, TRACKER_ANGLE_NOISE, (m, 3))
-        info = {k: row[k] for k in ("subject", "cup", "container", "material")}
-        # the lab's protocol sheet: the material's nominal density, not this batch's
-        info.update(d_cup=2 * row.r_top_mm, h_cup=row.height_mm, d_ctn=row.ctn_diameter_mm,
-                    h_ctn=row.ctn_height_mm, rho=MATERIALS[row.material].rho)
-        info.update({k: row[k] for k in meta.columns if k not in info and k != "trial_id"})
-        raws.append(RawTrial(
-            trial_id=row.trial_id,
-            ft={"empty": _level_block(cup_kg, rng, arm), "initial": _level_block(full_kg, rng, arm),
-                "pour": ft, "final": _level_block(final_kg, rng, arm)},
-            tracker_t=t, tracker=np.concatenate([pos, ang], axis=1), info=info))
-    return raws
-
-
 def _simulate(meta, seed, experience=None):
     params = PourParams.from_table(meta)
     return simulate_demonstrations(params, _policies(meta, seed, experience), max_seconds=MAX_SECONDS + 0.05)
@@ -379,7 +327,7 @@ def simulate_lab(n_trials: int = 1138, seed: int = 0, keep_raw: bool = False,
     meta["v_poured_ml"] = state.in_container / 1000.0
     meta["v_spilled_ml"] = state.spilled / 1000.0
     meta["v_final_ml"] = state.volume / 1000.0
-    raws = _raw_streams(meta, params, theta, force, n_steps, state.volume, s_raw)
+    raws = raw_streams(meta, params, theta, force, n_steps, state.volume, s_raw)
     cols = ["trial_id", "subject", "cup", "container", "material", *GROUND_TRUTH_COLUMNS]
     ds = ingest(raws, meta=meta[cols].copy(), source=f"synthetic(lab={lab}, seed={seed}, n={n_trials})")
     ds.lab = lab
