@@ -45,9 +45,10 @@ from pathlib import Path
 import numpy as np
 from scipy import integrate, optimize, stats
 
-from pourbench.eval.metrics import (bca_interval, combine_seeds, matrix_scores, resample_counts, seed_counts,
-                                    shifted_percentile_interval, statistic_jackknife, statistic_replicates,
-                                    w1_ratio_jackknife, w1_ratio_replicates)
+from pourbench.eval import matrix_scores
+from pourbench.eval.metrics._bootstrap import resample_counts, w1_ratio_jackknife, w1_ratio_replicates
+from pourbench.eval.metrics._intervals import (bca_interval, combine_seeds, seed_counts, shifted_percentile_interval,
+                                               statistic_jackknife, statistic_replicates)
 
 D = 4
 SEEDS = 3

@@ -100,7 +100,8 @@ def main(argv=None):
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     from pourbench.data import split
-    from pourbench.eval.metrics import N_BOOT, dtw_matrix, resample_counts, w1_ratio_replicates
+    from pourbench.eval import dtw_matrix
+    from pourbench.eval.metrics._bootstrap import N_BOOT, resample_counts, w1_ratio_replicates
     from pourbench.lab import synthetic_dataset
     from pourbench.methods import LSTMGenerator, SequenceScaling, get_method, rollout, train_networks
     from pourbench.sim import PhysicsEnv, PourParams, advance, sensor_force
@@ -167,7 +168,7 @@ def main(argv=None):
                  flops / rates["gemm"], te))
 
     # the report: summary.csv and report.md from the committed default run's 126 records
-    from pourbench.eval.report import write_outputs
+    from pourbench.eval import write_outputs
 
     paths = sorted(glob.glob("results/default/jobs/*.json"))
     if paths:

@@ -25,7 +25,7 @@ import torch
 from joblib import Parallel, delayed
 
 from pourbench.data import SPLITS, default_fold, split
-from pourbench.eval import validation_scores
+from pourbench.eval.harness._tuning import validation_scores
 from pourbench.lab import synthetic_dataset
 from pourbench.methods import get_method
 

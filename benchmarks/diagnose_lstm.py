@@ -80,7 +80,7 @@ def one(name, seed, split_name):
 
     from pourbench.data import default_fold, load, split
     from pourbench.lab import synthetic_dataset
-    from pourbench.eval import select_checkpoint
+    from pourbench.eval.harness._tuning import select_checkpoint
     from pourbench.methods import get_method
 
     torch.set_num_threads(1)

@@ -27,8 +27,8 @@ import numpy as np
 from scipy.stats import wilcoxon
 
 from pourbench.data import SPLITS
-from pourbench.eval.records import job_files, load_records
-from pourbench.eval.report import holm, metric_intervals
+from pourbench.eval import job_files, load_records, metric_intervals
+from pourbench.eval.report._stats import holm
 
 POLICY = "phase-bc"
 CONTROLS = {"phase-bc-blind": "(a) force-blind twin", "phase-bc-shuffled": "(b) shuffled force"}

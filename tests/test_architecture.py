@@ -9,9 +9,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "pourbench"
-PUBLIC = ("pourbench.data", "pourbench.lab", "pourbench.methods", "pourbench.eval", "pourbench.eval.metrics",
-          "pourbench.eval.records", "pourbench.eval.report", "pourbench.eval.harness", "pourbench.eval.card",
-          "pourbench.sim", "pourbench.testing", "pourbench.units", "pourbench.cpu")
+# the public packages (eval's layers are internal: their __all__ is empty)
+PUBLIC = ("pourbench.data", "pourbench.lab", "pourbench.methods", "pourbench.eval", "pourbench.sim",
+          "pourbench.testing", "pourbench.units", "pourbench.cpu")
 
 
 def _module_name(path: Path) -> str:
@@ -115,6 +115,7 @@ def test_eval_layers_point_one_way():
     assert not _layer_violations(order, graph)
     card = {d for k, v in graph.items() if k.startswith("pourbench.eval.card") for d in v
             if d.startswith("pourbench.eval.") and not d.startswith("pourbench.eval.card")}
+    card.discard("pourbench.eval._deprecated")  # the 0.6 names' shim, below every layer
     assert all(d.startswith("pourbench.eval.metrics") for d in card), card
 
 

@@ -50,7 +50,7 @@ def _cup_rollouts(small_dataset, name, **params):
 
 @pytest.mark.parametrize("name", ["gmr", "promp"])
 def test_time_indexed_methods_pour_smoothly_from_upright_to_upright(small_dataset, name):
-    from pourbench.eval import ending, out_of_range
+    from pourbench.eval.metrics._outcome import ending, out_of_range
 
     train, test, r = _cup_rollouts(small_dataset, name)
     top = max(t.max() for t in train.theta_list())
@@ -63,7 +63,7 @@ def test_time_indexed_methods_pour_smoothly_from_upright_to_upright(small_datase
 
 
 def test_gmr_ds_returns_upright_and_stops_on_its_own(small_dataset):
-    from pourbench.eval import ending, out_of_range
+    from pourbench.eval.metrics._outcome import ending, out_of_range
 
     train, test, r = _cup_rollouts(small_dataset, "gmr-ds")
     top = max(t.max() for t in train.theta_list())

@@ -9,8 +9,9 @@ import pandas as pd
 import pytest
 
 from pourbench.data import PourDataset
-from pourbench.eval import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force,
-                            format_card, plot_card, realism_stats)
+from pourbench.eval import card_stats, format_card, plot_card
+from pourbench.eval.card._card import (combination_codes, cross_validated_r2, dtw_structure, first_half_force,
+                                       realism_stats)
 
 CUPS, CONTAINERS, MATERIALS = ("cup1", "cup2", "cup3", "cup4"), ("ctn1", "ctn2", "ctn3"), ("water", "beans")
 COMBINATIONS = list(itertools.product(CUPS, CONTAINERS, MATERIALS))  # 24

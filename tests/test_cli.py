@@ -16,7 +16,8 @@ from pourbench import __version__
 from pourbench.cli import main
 from pourbench.data import load, save
 from pourbench.cli import name_list
-from pourbench.eval import JobRecord, build_config, read_job, write_job
+from pourbench.eval import JobRecord, build_config, read_job
+from pourbench.eval.records._records import write_job
 from tests.fakes import run_config
 
 
@@ -296,7 +297,7 @@ def _relabel(run_dir, method):
 def test_compare_holds_each_method_to_its_promise_across_cpus(data, tmp_path, capsys):
     """Methods without torch promise the same values (1e-9 relative: LAPACK); torch methods
     (tag values_across_cpus="tolerance") each metric within the registry's tolerance."""
-    from pourbench.eval.report import compare_results
+    from pourbench.eval import compare_results
 
     out = tmp_path / "r"
     assert main(["run", "--no-reference",

@@ -4,7 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from pourbench.eval import REFERENCE, REPORT_METRICS, load_records, metric_intervals
+from pourbench.eval import load_records, metric_intervals
+from pourbench.eval.records._records import REFERENCE
+from pourbench.eval.report._report import REPORT_METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 

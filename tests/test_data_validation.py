@@ -15,7 +15,7 @@ from pourbench.data import (DEFAULT_LIMITS, HELD_TAIL_STEPS, MIN_TRAIN_TRIALS, S
                             PourDataset, check_limits, data_notes, default_fold, fill_identities, load,
                             parse_limit_items, read_raw_dir, save, split, training_notes, write_csv_dir,
                             write_raw_dir)
-from pourbench.eval.card import outlier_stats
+from pourbench.eval.card._outliers import outlier_stats
 from pourbench.lab import simulate_lab
 
 TRIAL = "T0001"  # the trial most cases corrupt

@@ -93,7 +93,7 @@ def test_scores_known_answer():
 
 
 def test_lock_step_kernel_with_uneven_schedules():
-    from pourbench.eval import dtw_pairs
+    from pourbench.eval.metrics._dtw import dtw_pairs
 
     rng = np.random.default_rng(5)
     X = [rng.normal(size=rng.integers(1, 90)).cumsum() for _ in range(23)]
@@ -106,7 +106,7 @@ def test_lock_step_kernel_with_uneven_schedules():
 
 
 def test_endings_partition_the_rollouts_and_upright_means_within_3_deg():
-    from pourbench.eval import ending, out_of_range
+    from pourbench.eval.metrics._outcome import ending, out_of_range
 
     theta = np.array([[1.0, 40.0, 3.9, 3.9],    # stopped 2.9 deg from theta_1: upright
                       [1.0, 40.0, 4.1, 4.1],    # stopped 3.1 deg away: tilted

@@ -23,7 +23,7 @@ def test_run_writes_summary_and_report(bench_data, tmp_path):
     report = (tmp_path / "r" / "report.md").read_text()
     assert "| knn |" in report and "w1_ratio" in report
     # every cell of every metric table carries an interval
-    from pourbench.eval import REPORT_METRICS
+    from pourbench.eval.report._report import REPORT_METRICS
 
     tables = [b for b in report.split("\n## ")[1:] if b.split(" ", 1)[0] in REPORT_METRICS]
     assert len(tables) == len(REPORT_METRICS)
@@ -70,7 +70,7 @@ def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
 
 def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(small_dataset, tmp_path):
     from pourbench.data import PourDataError, split
-    from pourbench.eval import MIN_TEST_TRIALS, runnable_folds
+    from pourbench.eval.harness._plan import MIN_TEST_TRIALS, runnable_folds
 
     ds = small_dataset
     m = ds.meta
@@ -142,7 +142,7 @@ def test_learned_force_environment_run(bench_data, tmp_path):
 
 def test_jobs_runlongest_first(bench_data):
     from pourbench.data import load, split
-    from pourbench.eval import longest_first, plan_jobs
+    from pourbench.eval.harness._plan import longest_first, plan_jobs
 
     ds = load(bench_data)
     from pourbench.eval import RunConfig
@@ -238,7 +238,7 @@ def test_methods_never_see_the_labs_ground_truth(bench_data, tmp_path, monkeypat
 
 def test_stochastic_methods_run_every_seed_deterministic_ones_once(bench_data):
     from pourbench.data import load
-    from pourbench.eval import plan_jobs
+    from pourbench.eval.harness._plan import plan_jobs
 
     ds = load(bench_data)
     from pourbench.eval import RunConfig
@@ -264,7 +264,7 @@ def test_tuning_is_chosen_once_and_shared_by_the_seeds(bench_data, tmp_path):
 
 def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data):
     from pourbench.data import default_fold, load
-    from pourbench.eval import runnable_folds
+    from pourbench.eval.harness._plan import runnable_folds
 
     ds = load(bench_data)
     three, _ = runnable_folds(ds, "cup", 3)
@@ -306,7 +306,8 @@ def test_robustness_runs_each_lab_draw_resumably_and_ranks_them(bench_dataset, t
 
 
 def test_data_without_the_default_element_hold_out_another_and_say_which(bench_dataset):
-    from pourbench.eval import report_markdown, runnable_folds, summary_frame
+    from pourbench.eval import report_markdown, summary_frame
+    from pourbench.eval.harness._plan import runnable_folds
     from tests.fakes import fake_record
 
     ds = bench_dataset.subset(np.flatnonzero(bench_dataset.meta["cup"].astype(str).to_numpy() != "cup3"))
@@ -324,7 +325,7 @@ def test_data_without_the_default_element_hold_out_another_and_say_which(bench_d
 def test_the_progress_bar_names_the_jobs_running_now(tmp_path):
     import time
 
-    from pourbench.eval.harness import running_jobs_bar
+    from pourbench.eval.harness._executors import running_jobs_bar
 
     locks = tmp_path / "locks"
     locks.mkdir()

@@ -10,8 +10,13 @@ import numpy as np
 import pytest
 
 from pourbench.data import save
-from pourbench.eval import (METRICS, REPORT_METRICS, TOLERANCES, JobRecord, candidates, compare_results, fill_blocks,
-                            label_by_config, read_job, report_metrics, units, write_job)
+from pourbench.eval import METRICS, JobRecord, compare_results, read_job
+from pourbench.eval.harness._tuning import candidates
+from pourbench.eval.metrics._registry import report_metrics, units
+from pourbench.eval.records._records import label_by_config, write_job
+from pourbench.eval.report._blocks import fill_blocks
+from pourbench.eval.report._compare import TOLERANCES
+from pourbench.eval.report._report import REPORT_METRICS
 from pourbench.methods import BUILTINS, Interval, OpenLoopGenerator, get_method_class
 from pourbench.testing import check_generator
 from tests.fakes import run_config
@@ -170,7 +175,7 @@ def test_the_design_module_map_names_every_module():
 
 
 def test_a_jobs_key_holds_only_what_changes_its_result():
-    from pourbench.eval import JobSpec, job_params
+    from pourbench.eval.harness._plan import JobSpec, job_params
     from pourbench.methods import get_method
 
     def spec(method, preset="default", env="physics", **user):
@@ -191,7 +196,7 @@ def test_no_command_defaults_to_a_committed_folder():
     import subprocess
 
     from pourbench.cli import build_parser
-    from pourbench.eval import DEFAULT_OUT
+    from pourbench.eval.harness._run import DEFAULT_OUT
 
     parser = build_parser()
     assert parser.parse_args(["figures", "results/default"]).out is None  # -> results/default/figures

@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pourbench.eval import (bca_interval, combine_seeds, dtw_matrix, h2_distances, matrix_scores, resample_counts,
-                            resample_key, seed_counts, shifted_percentile_interval, statistic_jackknife,
-                            statistic_replicates, w1_ratio_jackknife, w1_ratio_replicates,
-                            w1_ratio_replicates_reference)
+from pourbench.eval import dtw_matrix, matrix_scores
+from pourbench.eval.metrics._bootstrap import (resample_counts, resample_key, w1_ratio_jackknife, w1_ratio_replicates,
+                                               w1_ratio_replicates_reference)
+from pourbench.eval.metrics._intervals import (bca_interval, combine_seeds, seed_counts, shifted_percentile_interval,
+                                               statistic_jackknife, statistic_replicates)
+from pourbench.eval.metrics._scores import h2_distances
 
 #: the test-set sizes of the seven default splits of lab draw 0
 SPLIT_SIZES = (8, 12, 27, 34, 96, 163, 389)

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pourbench.eval import build_config, plan_jobs
+from pourbench.eval import build_config
+from pourbench.eval.harness._plan import plan_jobs
 from pourbench.methods import TrajectoryGenerator, method_code_identity
 from tests.fakes import install_entry_point
 

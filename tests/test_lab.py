@@ -5,7 +5,7 @@ import pytest
 
 from pourbench.data import SPLITS, folds, split
 from pourbench.data import ingest, roll_for_tilt, tilt_from_orientation
-from pourbench.eval.metrics import SPILL_TOLERANCE_ML
+from pourbench.eval.metrics._outcome import SPILL_TOLERANCE_ML
 from pourbench.sim import PhysicsEnv, static_weight_lbf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,7 +76,7 @@ def test_default_lab_is_bit_identical_to_its_array_code_version(default_dataset)
 
 
 def test_granular_pours_start_at_larger_angles(default_dataset):
-    from pourbench.eval.card import flow_onsets
+    from pourbench.eval.card._card import flow_onsets
 
     # the card's per-material onset (card_stats' "onset_deg"), without its realism statistics
     onsets = flow_onsets(default_dataset)
@@ -168,7 +168,8 @@ def test_splits_hold_out_elements(default_dataset, name):
 def test_the_built_ins_keep_the_committed_keys(default_dataset):
     """Planning the committed run on lab draw 0 names exactly its committed job files (a
     built-in's key holds no code digest: pourbench's version stands for it)."""
-    from pourbench.eval import build_config, plan_jobs
+    from pourbench.eval import build_config
+    from pourbench.eval.harness._plan import plan_jobs
     from pourbench.methods import method_code_identity
 
     cfg = build_config(run_file=ROOT / "results" / "default" / "run.toml")

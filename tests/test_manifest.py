@@ -5,7 +5,8 @@ import json
 
 import pytest
 
-from pourbench.eval.records import MANIFEST, ForeignFileError, claim, overwriting, written_by_pourbench
+from pourbench._manifest import MANIFEST, claim, written_by_pourbench
+from pourbench.eval import ForeignFileError, overwriting
 from pourbench.cli import main
 from pourbench.data import save
 

@@ -10,8 +10,9 @@ import pytest
 
 from pourbench import __version__
 from pourbench.cli import main
-from pourbench.eval import (JobRecord, NewerRecordError, is_newer_version, job_files, load_comparison, read_job,
-                            select_comparison, write_job, write_outputs)
+from pourbench.eval import JobRecord, NewerRecordError, job_files, load_comparison, read_job, write_outputs
+from pourbench.eval.records._records import write_job
+from pourbench.eval.records._selection import is_newer_version, select_comparison
 from tests.fakes import SPLITS3, fake_record, harness_run
 
 OLD, NEW = "1a2b3c4d5e6f7a8b", "9f8e7d6c5b4a3f2e"

@@ -10,11 +10,11 @@ import pytest
 
 from pourbench.cli import main
 from pourbench.data import load, save
-from pourbench.eval import JobRecord, UsageError, build_config, run_benchmark
-from pourbench.eval.harness import JUDGE_SEED, choose, resolve_env
-from pourbench.eval.metrics import GROUND_TRUTH_FIELDS, METRICS, has_ground_truth
-from pourbench.eval.records import job_files, load_records
-from pourbench.eval.report import check_verdict_rule, verdict_markdown, verdict_of
+from pourbench.eval import METRICS, JobRecord, UsageError, build_config, job_files, load_records, run_benchmark
+from pourbench.eval.harness._judge import JUDGE_SEED, resolve_env
+from pourbench.eval.harness._tuning import choose
+from pourbench.eval.metrics._outcome import GROUND_TRUTH_FIELDS, has_ground_truth
+from pourbench.eval.report._verdict import check_verdict_rule, verdict_markdown, verdict_of
 from pourbench.methods import network_seeds
 from pourbench.testing import conformance_dataset
 
@@ -196,7 +196,7 @@ def test_ground_truth_fields_are_what_the_outcome_needs():
 
 def test_report_of_a_lab_run_keeps_every_metric(tmp_path):
     # a record with every metric has nothing marked n/a (the physics runs stay as they were)
-    from pourbench.eval.report import report_markdown, summary_frame
+    from pourbench.eval import report_markdown, summary_frame
 
     rec = JobRecord(key="k", status="ok", method="m", split="cup", fold=["f"], seed=0, env="physics",
                     preset="default", metrics={name: 0.5 for name in METRICS})

@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from pourbench.eval import SCHEMA_VERSION, JobRecord, NewerRecordError, load_records, read_job, write_job
+from pourbench.eval import JobRecord, NewerRecordError, load_records, read_job
+from pourbench.eval.records._records import SCHEMA_VERSION, write_job
 
 
 def _record(**kw):
@@ -71,8 +72,8 @@ def test_a_method_with_invalid_trials_is_marked_and_still_found_by_the_verdict()
     ``label [invalid trials]``; the paper's verdict (which names the method) still finds it."""
     import dataclasses
 
-    from pourbench.eval.records import INVALID_MARK, label_by_config, reported_label
-    from pourbench.eval.report import verdict_markdown
+    from pourbench.eval.records._records import INVALID_MARK, label_by_config, reported_label
+    from pourbench.eval.report._verdict import verdict_markdown
     from tests.fakes import fake_record
 
     spread = [(i - 1000) / 1e5 for i in range(2000)]  # each job's W1-ratio replicates: +- 0.01

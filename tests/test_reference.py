@@ -4,8 +4,10 @@ never ranked), and the run's horizon is the protocol's constant."""
 import numpy as np
 import pytest
 
-from pourbench.eval import (HORIZON_S, REFERENCE, build_config, horizon_steps, plan_jobs, rank_test,
-                            report_markdown, summary_frame)
+from pourbench.eval import build_config, rank_test, report_markdown, summary_frame
+from pourbench.eval.harness._plan import plan_jobs
+from pourbench.eval.harness._tuning import HORIZON_S, horizon_steps
+from pourbench.eval.records._records import REFERENCE
 from pourbench.lab import demonstrate_again
 from tests.fakes import fake_record
 

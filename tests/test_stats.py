@@ -5,7 +5,9 @@ import pytest
 from scipy import stats
 
 from pourbench.data import SPLITS
-from pourbench.eval import JobRecord, cell_intervals, holm, paired_tests, rank_test, significance_markdown
+from pourbench.eval import JobRecord, paired_tests, rank_test
+from pourbench.eval.report._stats import cell_intervals, holm
+from pourbench.eval.report._tables import significance_markdown
 
 
 def _rec(method, split, seed, pour, dtw, w1):
@@ -90,7 +92,8 @@ def test_intervals_resample_the_seeds_with_the_trials_instead_of_widening():
     assert hi_b - lo_b > hi_a - lo_a + 4  # the seeds' spread is in it
     assert lo_b <= est_b <= hi_b and lo_a <= est_a <= hi_a
     # an independent computation: draw seeds, draw trials, take medians, shift the percentiles
-    from pourbench.eval import N_BOOT, resample_counts, resample_key, seed_counts, shifted_percentile_interval
+    from pourbench.eval.metrics._bootstrap import N_BOOT, resample_counts, resample_key
+    from pourbench.eval.metrics._intervals import seed_counts, shifted_percentile_interval
 
     counts = resample_counts(50, N_BOOT, resample_key("cup", ("f",)))
     seeds = seed_counts(3, N_BOOT, resample_key("cup", ("f",)))
@@ -101,7 +104,8 @@ def test_intervals_resample_the_seeds_with_the_trials_instead_of_widening():
 
 
 def test_w1_cell_interval_combines_the_jobs_replicates_and_holds_its_estimate():
-    from pourbench.eval import seed_counts, shifted_percentile_interval, w1_intervals
+    from pourbench.eval.metrics._intervals import seed_counts, shifted_percentile_interval
+    from pourbench.eval.report._stats import w1_intervals
 
     rng = np.random.default_rng(0)
     recs = []
@@ -110,7 +114,7 @@ def test_w1_cell_interval_combines_the_jobs_replicates_and_holds_its_estimate():
         recs.append(_with_w1_bootstrap(r, 0.1 * (s + 1) + 0.05 + rng.exponential(0.02, 200)))
     est, lo, hi = w1_intervals(recs)["m", "cup"]
     assert est == pytest.approx(0.2) and lo <= est <= hi
-    from pourbench.eval import resample_key
+    from pourbench.eval.metrics._bootstrap import resample_key
 
     k = seed_counts(3, 200, resample_key("cup", ("f",)))
     per_seed = np.array([r.extra["bootstrap"]["w1_ratio"]["replicates"] for r in recs])
@@ -158,7 +162,8 @@ def _replicates_spanning(estimate, lo, hi, n=400):
 
 
 def test_summary_names_exactly_the_rank_differences_beyond_the_cd():
-    from pourbench.eval import rank_dominance, summary_markdown
+    from pourbench.eval.report._stats import rank_dominance
+    from pourbench.eval.report._tables import summary_markdown
 
     # c always last, b second but first once: with 7 blocks of 3 methods CD = 1.25, so
     # only a vs c (average rank 8/7 vs 3) is resolved, not b vs c (13/7 vs 3)
@@ -176,7 +181,7 @@ def test_summary_names_exactly_the_rank_differences_beyond_the_cd():
 
 
 def test_split_orderings_mark_only_what_the_intervals_and_tests_resolve():
-    from pourbench.eval import split_orderings
+    from pourbench.eval.report._stats import split_orderings
 
     rng = np.random.default_rng(0)
     base = rng.uniform(5, 20, 40)
@@ -191,7 +196,7 @@ def test_split_orderings_mark_only_what_the_intervals_and_tests_resolve():
 
 
 def test_an_ordering_the_paired_test_contradicts_is_not_resolved():
-    from pourbench.eval import split_orderings
+    from pourbench.eval.report._stats import split_orderings
 
     # b has the lower median, but a is better on 27 of 30 trials: the Wilcoxon test finds
     # a < b, so the medians' "b < a" is not marked resolved
@@ -206,7 +211,7 @@ def test_an_ordering_the_paired_test_contradicts_is_not_resolved():
 
 
 def test_a_paired_difference_the_seeds_overturn_is_not_resolved():
-    from pourbench.eval import split_orderings
+    from pourbench.eval.report._stats import split_orderings
 
     rng = np.random.default_rng(2)
     base = rng.uniform(20, 40, 40)  # errors stay positive under every shift
@@ -224,7 +229,7 @@ def test_a_paired_difference_the_seeds_overturn_is_not_resolved():
 
 
 def test_resolved_pairs_cover_every_pair_not_only_neighbours():
-    from pourbench.eval import resolved_pairs, split_orderings
+    from pourbench.eval.report._stats import resolved_pairs, split_orderings
 
     recs = [_rec(m, "cup", 0, [1.0, 2.0], [1.0, 1.0], w) for m, w in (("a", 0.1), ("b", 0.3), ("c", 0.45))]
     for r, iv in zip(recs, ([0.05, 0.2], [0.15, 0.5], [0.3, 0.6])):

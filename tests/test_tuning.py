@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pourbench.data import save, split
-from pourbench.eval import TUNING_BUDGET, candidates, choose, inner_fold, read_job
+from pourbench.eval import read_job
+from pourbench.eval.harness._tuning import TUNING_BUDGET, candidates, choose, inner_fold
 from tests.fakes import run_config
 from pourbench.methods import available_methods, get_method
 
@@ -69,7 +70,7 @@ def test_the_job_records_what_was_chosen_and_refits_with_it(bench_dataset, tmp_p
 
 
 def test_select_checkpoint_scores_every_checkpoint_and_keeps_the_chosen_one(bench_dataset):
-    from pourbench.eval import inner_split, select_checkpoint, validation_scores
+    from pourbench.eval.harness._tuning import inner_split, select_checkpoint, validation_scores
 
     train, _ = split(bench_dataset, "cup+container+material", ("cup3", "ctn4", "beans"))
     m = get_method("lstm", preset="smoke", epochs={"vel": 8, "stp": 4}, train_frc=False, max_trials=60,

@@ -59,7 +59,7 @@ def _cmd_data_generate(args):
 
 def _cmd_data_describe(args):
     from .._utils import atomic_write_text
-    from ..eval.card import card_stats, format_card, plot_card
+    from ..eval import card_stats, format_card, plot_card
 
     from ._checks import writable_file
 

@@ -1,6 +1,6 @@
 """Command-line values checked before any work: lists, output places, numbers.
 
-Each check raises :class:`~pourbench.eval.harness.UsageError` (one line, exit 2) or
+Each check raises :class:`~pourbench.eval.UsageError` (one line, exit 2) or
 returns the cleaned value; notes (a duplicate removed) go to stderr as ``pourbench:
 note: ...`` lines.  Nothing here imports torch.
 """
@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..eval.harness import UsageError
+from ..eval import UsageError
 
 
 class Interrupted(KeyboardInterrupt):

@@ -15,9 +15,12 @@ from .._manifest import claim
 from .._utils import atomic_path, atomic_write_text
 from ..data import DEFAULT_FOLDS, SPLITS
 from ._checks import Interrupted, at_least, name_list, note, writable_dir
-from ..eval.harness import DEFAULT_OUT, ENVS, UsageError, against_config, build_config, run_benchmark
-from ..eval.records import INVALID_MARK, job_files, label_by_config, load_comparison, load_records
-from ..eval.report import compare_results, make_figures, time_breakdown
+from ..eval import (UsageError, against_config, build_config, compare_results, job_files, load_comparison,
+                    load_records, make_figures, run_benchmark)
+from ..eval.harness._run import DEFAULT_OUT
+from ..eval.harness._runconfig import ENVS
+from ..eval.records._records import INVALID_MARK, label_by_config
+from ..eval.report._report import time_breakdown
 
 
 def _cmd_run(args):
@@ -85,7 +88,7 @@ def _cmd_run(args):
 
 def _finished_records(results, show: bool = True):
     """The finished records of one comparison of the folder ``results`` (one dataset and
-    version: :func:`~pourbench.eval.records.load_comparison`); what it left out is noted
+    version: :func:`~pourbench.eval.load_comparison`); what it left out is noted
     (with ``show``, or where nothing is left to read)."""
     if not Path(results).is_dir():
         raise UsageError(f"{results}: no such results directory")
@@ -126,10 +129,10 @@ def _cmd_compare(args):
 
 
 def _cmd_robustness(args):
-    from ..eval.harness import run_robustness
-    from ..eval.report import robustness_markdown
+    from ..eval import run_robustness
+    from ..eval.report._agreement import robustness_markdown
 
-    from ..eval.metrics import METRICS
+    from ..eval import METRICS
 
     try:
         seeds = list(dict.fromkeys(int(x) for x in args.lab_seeds.split(",") if x.strip()))
@@ -166,7 +169,7 @@ def _cmd_robustness(args):
 
 
 def _cmd_docs(args):
-    from ..eval.report import fill_blocks
+    from ..eval.report._blocks import fill_blocks
 
     stale = []
     for name in args.files:

@@ -3,7 +3,7 @@ DMP, time-indexed GMR, dynamical GMR (with force feedback), functional PCA, cont
 ProMP, and the two floors (nearest-neighbour replay, mean trajectory).
 
 In a benchmark run each method's hyperparameters are chosen per job by the shared inner
-validation (:mod:`pourbench.eval._tuning`: held-out training elements, closed-loop
+validation (:mod:`pourbench.eval.harness._tuning`: held-out training elements, closed-loop
 W1-ratio and pour error, the same budget for every method); the defaults here are the
 first candidate of each search space.
 """

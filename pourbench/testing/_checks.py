@@ -39,7 +39,7 @@ def check_interface(generator: TrajectoryGenerator, dataset: PourDataset | None 
         assert not unknown, f"{name}: {what} names parameters it does not have: {unknown}"
     unknown = sorted(set(cls._parameter_constraints) - params)
     assert not unknown, f"{name}: _parameter_constraints names parameters it does not have: {unknown}"
-    from ..eval.harness import TUNING_BUDGET  # the protocol's, defined once
+    from ..eval.harness._tuning import TUNING_BUDGET  # the protocol's, defined once
 
     space = cls.search_space()
     assert len(space) <= TUNING_BUDGET, \

@@ -5,12 +5,7 @@ Modules: ``_outliers`` (trials far from the rest) <- ``_card`` (the numbers) <- 
 (the text) and ``_plot`` (the figure).
 """
 
-from ._card import (card_stats, combination_codes, cross_validated_r2, dtw_structure, first_half_force, flow_onsets,
-                    realism_stats)
-from ._format import format_card
-from ._outliers import outlier_stats, robust_z
-from ._plot import plot_card
+from .. import _deprecated
 
-__all__ = ["card_stats", "flow_onsets", "format_card", "plot_card", "realism_stats", "combination_codes",
-           "cross_validated_r2",
-           "dtw_structure", "first_half_force", "outlier_stats", "robust_z"]
+__all__: list[str] = []  # an internal layer: its names are imported from pourbench.eval or from their modules
+__getattr__ = _deprecated.module_getattr(__name__)

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ...data import SPLITS, DataLimits, PourDataset, default_fold, split
-from ..metrics import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
+from ..metrics._outcome import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
 from ..metrics._dtw import dtw_pairs
 from ._outliers import outlier_stats
 

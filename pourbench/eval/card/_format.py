@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...data import PourDataset
-from ..metrics import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
+from ..metrics._outcome import SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE
 
 MAX_OUTLIER_LINES = 20  # the rest is in the JSON
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..._plotting import figure, save_png
 from ...data import PourDataset
-from ..metrics import SUCCESS_TOLERANCE
+from ..metrics._outcome import SUCCESS_TOLERANCE
 from ._card import _realism_cached
 from ._format import _fmt
 

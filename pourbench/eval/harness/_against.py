@@ -35,7 +35,7 @@ def reference_labels(reference: str | PathLike) -> list[str]:
 def against_config(folder: str | PathLike, methods=None, sets=(), **options) -> RunConfig:
     """The run of ``methods`` (labels, ``package.module:Class`` paths or registered names)
     beside the reference ``folder``: its ``run.toml``'s protocol and methods, then the new
-    ones; ``options`` (as :func:`~pourbench.eval.harness.build_config`'s) narrow or change
+    ones; ``options`` (as :func:`~pourbench.eval.build_config`'s) narrow or change
     the protocol where given (a reference job then missing is left out, with a note)."""
     labels = reference_labels(folder)
     new = [m for m in (methods or []) if m not in labels]
@@ -48,7 +48,7 @@ def against_config(folder: str | PathLike, methods=None, sets=(), **options) -> 
 def check_reference(reference: str | PathLike, dataset_hash: str) -> None:
     """Refuse a reference whose records cannot be compared with this run's: another dataset
     (its ``run.toml``'s ``[data] hash``) or another pourbench version (its records')."""
-    from ..records import load_comparison
+    from ..records._selection import load_comparison
 
     ref_hash = read_run_file(_run_file(reference)).get("data", {}).get("hash")
     if ref_hash is not None and ref_hash != dataset_hash:

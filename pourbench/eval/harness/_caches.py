@@ -16,7 +16,8 @@ from filelock import FileLock
 from ... import __version__
 from ..._utils import atomic_path, atomic_write_text
 from ...data import PourDataset, load, split
-from ..metrics import dtw_matrix, has_ground_truth
+from ..metrics._dtw import dtw_matrix
+from ..metrics._outcome import has_ground_truth
 from ._judge import cache_path, validation_for
 from ._plan import JobSpec
 from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, tune

@@ -8,7 +8,7 @@ import contextlib
 import threading
 from pathlib import Path
 
-from ..records import read_job
+from ..records._records import read_job
 from ._jobs import record_death, run_job, running_marker
 
 def finished(path: Path) -> bool:

@@ -24,10 +24,12 @@ from ..._cpu import cpu_paths
 from ..._utils import retain_freed_memory
 from ...data import split
 from ...methods import get_method, get_method_class, register_class, rollout
-from ..metrics import (N_BOOT, dtw_matrix, h2_distances, h2_every_pair, has_ground_truth, histogram, matrix_scores,
-                       not_available, out_of_range, outcome, resample_counts, resample_key, rollout_ending, summarise,
-                       units, w1_ratio_replicates)
-from ..records import JobRecord, read_job, write_job
+from ..metrics._bootstrap import N_BOOT, resample_counts, resample_key, w1_ratio_replicates
+from ..metrics._dtw import dtw_matrix
+from ..metrics._outcome import has_ground_truth, out_of_range, outcome, rollout_ending
+from ..metrics._registry import not_available, summarise, units
+from ..metrics._scores import h2_distances, h2_every_pair, histogram, matrix_scores
+from ..records._records import JobRecord, read_job, write_job
 from ._caches import cached_dataset, demo_dtw_matrix, tuned_params
 from ._judge import judge_environment, validation_for
 from ._plan import JobSpec

@@ -25,7 +25,7 @@ from ..._utils import atomic_path
 from ...data import PourDataset
 from ...methods import TORCH_EXTRA, torch_available
 from ...sim import PhysicsEnv
-from ..metrics import has_ground_truth, missing_ground_truth
+from ..metrics._outcome import has_ground_truth, missing_ground_truth
 from ._runconfig import UsageError
 from ._tuning import Validation
 

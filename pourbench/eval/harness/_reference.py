@@ -20,7 +20,7 @@ from filelock import FileLock
 from ..._utils import atomic_write_text
 from ...data import PourDataset, load, save
 from ...methods import TAG_DEFAULTS, Rollout, get_method_class
-from ..records import REFERENCE
+from ..records._records import REFERENCE
 from ._judge import cache_path
 
 __all__ = ["REFERENCE", "DemonstratedAgain", "method_class", "can_demonstrate_again", "reference_rollout"]
@@ -48,7 +48,7 @@ def method_class(name: str):
 
 def can_demonstrate_again(dataset: PourDataset) -> bool:
     """Whether the lab can redo ``dataset``'s trials: a v2 lab draw with its ground truth."""
-    from ..metrics import has_ground_truth
+    from ..metrics._outcome import has_ground_truth
 
     return dataset.lab == "v2" and has_ground_truth(dataset)
 

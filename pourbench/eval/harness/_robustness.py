@@ -7,8 +7,8 @@ from pathlib import Path
 
 from ..._manifest import claim
 from ..._utils import atomic_write_text
-from ..records import load_records
-from ..report import plot_rank_agreement, rank_agreement, robustness_markdown
+from ..records._records import load_records
+from ..report._agreement import plot_rank_agreement, rank_agreement, robustness_markdown
 from ._run import run_benchmark
 
 

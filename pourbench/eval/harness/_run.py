@@ -17,8 +17,9 @@ from ...data import PourDataError, PourDataset, data_notes, load, save, split, t
 from ...lab import lab_fingerprint, synthetic_dataset
 from ...methods import register_class
 from ._against import against_config, check_reference, reference_labels
-from ..records import read_job
-from ..report import figures_up_to_date, make_figures, paper_figures, write_outputs
+from ..records._records import read_job
+from ..report._figures import figures_up_to_date, make_figures, paper_figures
+from ..report._report import write_outputs
 from ._caches import demo_dtw_matrix, register_dataset
 from ._jobs import PARENT_PID_VARIABLE
 from ._executors import execute, finished, running_jobs_bar
@@ -100,7 +101,8 @@ def _triage(specs, force: bool, reuse: tuple, report: RunReport, reference_only=
     never removed or overwritten (``force`` neither), its job is left out of the run, and
     a note (``report.notes``) names both.  A job of a label in ``reference_only`` (``--against``:
     the reference's methods) is taken from ``reuse`` or left out with a note, never computed."""
-    from ..records import NewerRecordError, is_newer_version
+    from ..records._records import NewerRecordError
+    from ..records._selection import is_newer_version
 
     pending, paths = [], []
     for spec in specs:
@@ -174,7 +176,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     (added to ``config``'s methods; without a ``config``, they alone).  ``against``: a
     reference results folder (:mod:`~pourbench.eval.harness._against`): its methods'
     records are referred to and never computed, only the new methods' jobs run; without a
-    ``config``, its protocol (:func:`~pourbench.eval.harness.against_config`).
+    ``config``, its protocol (:func:`~pourbench.eval.against_config`).
     """
     for name, cls in (methods or {}).items():
         register_class(name, cls)

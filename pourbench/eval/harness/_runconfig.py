@@ -106,7 +106,7 @@ class RunConfig:
         self.horizon_s = float(self.horizon_s)
         self.data_limits()
         if self.verdict:
-            from ..report import check_verdict_rule
+            from ..report._verdict import check_verdict_rule
 
             problems = check_verdict_rule(self.verdict)
             if problems:

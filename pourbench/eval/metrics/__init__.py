@@ -7,28 +7,7 @@ replicates and jackknife, compiled); ``_intervals`` (seeds and trials resampled 
 direction, interval kind, tolerance, report order, ground truth).
 """
 
-from ._dtw import dtw, dtw_matrix, dtw_pairs
-from ._outcome import (GROUND_TRUTH_FIELDS, PHYSICAL_LIMIT_DEG, SPILL_TOLERANCE_ML, SUCCESS_TOLERANCE,
-                       UPRIGHT_TOLERANCE_DEG, ending, has_ground_truth, invalid_trials, missing_ground_truth,
-                       out_of_range, outcome, rollout_ending)
-from ._bootstrap import (N_BOOT, resample_counts, resample_key, w1_ratio_jackknife, w1_ratio_replicates,
-                         w1_ratio_replicates_reference)
-from ._intervals import (bca_interval, combine_seeds, shifted_percentile_interval, seed_counts, statistic_jackknife,
-                         statistic_replicates)
-from ._registry import METRICS, STATISTICS, Metric, metric, not_available, report_metrics, summarise, units
-from ._scores import (N_BINS, common_edges, h1_distances, h2_distances, h2_every_pair, histogram, histogram_scores,
-                      matrix_scores)
+from .. import _deprecated
 
-__all__ = [
-    "dtw", "dtw_matrix", "dtw_pairs",
-    "h1_distances", "h2_distances", "h2_every_pair", "common_edges", "histogram", "histogram_scores",
-    "matrix_scores", "N_BINS",
-    "N_BOOT", "resample_counts", "resample_key", "w1_ratio_replicates", "w1_ratio_jackknife",
-    "w1_ratio_replicates_reference", "bca_interval", "shifted_percentile_interval", "combine_seeds", "seed_counts",
-    "statistic_replicates",
-    "statistic_jackknife",
-    "outcome", "ending", "out_of_range", "invalid_trials", "PHYSICAL_LIMIT_DEG", "rollout_ending",
-    "SUCCESS_TOLERANCE", "SPILL_TOLERANCE_ML", "UPRIGHT_TOLERANCE_DEG",
-    "GROUND_TRUTH_FIELDS", "has_ground_truth", "missing_ground_truth",
-    "Metric", "METRICS", "STATISTICS", "metric", "report_metrics", "units", "summarise", "not_available",
-]
+__all__: list[str] = []  # an internal layer: its names are imported from pourbench.eval or from their modules
+__getattr__ = _deprecated.module_getattr(__name__)

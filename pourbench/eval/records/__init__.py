@@ -9,13 +9,7 @@ newer pourbench or schema, left out with a note and left in place); and the mani
 what pourbench wrote into a folder (``pourbench._manifest``: never over a file it did not write).
 """
 
-from ._records import (INVALID_MARK, REFERENCE, SCHEMA_VERSION, JobRecord, NewerRecordError, config_id, contenders,
-                       is_reference, job_files, label_by_config, load_records, read_job, reported_label, with_metric,
-                       write_job)
-from ..._manifest import MANIFEST, ForeignFileError, claim, overwriting, written_by_pourbench
-from ._selection import RecordSelection, is_newer_version, load_comparison, select_comparison
+from .. import _deprecated
 
-__all__ = ["JobRecord", "SCHEMA_VERSION", "read_job", "write_job", "load_records", "job_files", "config_id",
-           "label_by_config", "with_metric", "REFERENCE", "is_reference", "contenders", "NewerRecordError",
-           "RecordSelection", "select_comparison", "load_comparison", "is_newer_version", "INVALID_MARK",
-           "reported_label", "MANIFEST", "ForeignFileError", "claim", "overwriting", "written_by_pourbench"]
+__all__: list[str] = []  # an internal layer: its names are imported from pourbench.eval or from their modules
+__getattr__ = _deprecated.module_getattr(__name__)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._utils import atomic_write_text
-from ..metrics import units
+from ..metrics._registry import units
 
 SCHEMA_VERSION = 1
 
@@ -38,7 +38,7 @@ class JobRecord:
     method, split, fold, seed, env, preset : the job's coordinates
     params, config : the method's parameters and full identity (class + parameters)
     dataset_hash, version : the data and the pourbench version it ran on
-    metrics : dict  metric -> value (see :data:`~pourbench.eval.metrics.METRICS`); ``None`` when failed
+    metrics : dict  metric -> value (see :data:`~pourbench.eval.METRICS`); ``None`` when failed
     n_train, n_test : int  trials on each side of the split
     histogram : dict  ``edges``, ``h1``, ``h2``, ``h2_overflow`` (the paper's figure)
     per_trial : dict  per test trial: ``trial_id``, ``paired_dtw``, outcome metrics, ``length``

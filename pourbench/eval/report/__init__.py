@@ -9,25 +9,7 @@ another); ``_agreement`` (Kendall's tau between lab draws); ``_verdict`` (the pa
 verdict per split beside a written rule's).
 """
 
-from ._blocks import fill_blocks, report_table
-from ._agreement import cell_means, plot_rank_agreement, rank_agreement, robustness_markdown
-from ._compare import TOLERANCES, Comparison, compare_results
-from ._figures import (figures_up_to_date, make_figures, method_colors, paper_figures, plot_critical_difference,
-                       plot_forest)
-from ._report import REPORT_METRICS, report_markdown, summary_frame, time_breakdown, write_outputs
-from ._stats import (cell_intervals, holm, job_w1_bootstrap, metric_intervals, paired_tests, rank_dominance, rank_test,
-                     resolved_pairs, split_orderings, w1_interval, w1_intervals)
-from ._tables import orderings_markdown, significance_markdown, summary_markdown
-from ._verdict import RULE_VERDICTS, VERDICTS, check_verdict_rule, verdict_markdown, verdict_of
+from .. import _deprecated
 
-__all__ = [
-    "summary_frame", "report_markdown", "write_outputs", "time_breakdown", "REPORT_METRICS",
-    "cell_intervals", "w1_intervals", "w1_interval", "job_w1_bootstrap", "RULE_VERDICTS",
-    "metric_intervals", "paired_tests", "rank_test", "holm", "rank_dominance",
-    "resolved_pairs", "split_orderings", "summary_markdown", "orderings_markdown", "significance_markdown",
-    "make_figures", "figures_up_to_date", "method_colors", "plot_forest", "plot_critical_difference",
-    "compare_results", "Comparison", "TOLERANCES",
-    "rank_agreement", "robustness_markdown", "plot_rank_agreement", "cell_means",
-    "fill_blocks", "report_table",
-    "paper_figures", "verdict_markdown", "verdict_of", "check_verdict_rule", "VERDICTS",
-]
+__all__: list[str] = []  # an internal layer: its names are imported from pourbench.eval or from their modules
+__getattr__ = _deprecated.module_getattr(__name__)

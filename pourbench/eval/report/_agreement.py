@@ -23,8 +23,8 @@ import numpy as np
 from scipy import stats
 
 from ...data import SPLITS
-from ..records import JobRecord, contenders, with_metric
-from ..metrics import METRICS
+from ..records._records import JobRecord, contenders, with_metric
+from ..metrics._registry import METRICS
 from ._stats import resolved_pairs, w1_intervals
 
 
@@ -70,7 +70,7 @@ def rank_agreement(runs: dict, metric: str = "w1_ratio") -> dict:
 
 def _resolved_pairs(records: list[JobRecord], metric: str) -> dict | None:
     """``split -> pairs`` (frozensets) one draw resolves, by the report's criterion
-    (:func:`~pourbench.eval._stats.resolved_pairs`); ``None`` where the metric has no
+    (:func:`~pourbench.eval.report._stats.resolved_pairs`); ``None`` where the metric has no
     intervals."""
     if METRICS[metric].interval == "w1_bootstrap":
         if not w1_intervals(records):

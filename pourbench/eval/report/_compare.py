@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..metrics import METRICS
-from ..records import load_comparison
+from ..metrics._registry import METRICS
+from ..records._selection import load_comparison
 from ._report import summary_frame
 
 TOLERANCES = {m.name: m.tolerance for m in METRICS.values()}  # the registry's
@@ -136,7 +136,7 @@ def _setup_differences(run: pd.DataFrame, ref: pd.DataFrame, run_dir, reference_
 def compare_results(run_dir: str | PathLike, reference_dir: str | PathLike, common_only: bool = False) -> Comparison:
     """Compare the finished jobs of ``run_dir`` with those of ``reference_dir``
     (``common_only``: judge only the jobs both hold, for a run of part of the reference).
-    Each folder gives one comparison (:func:`~pourbench.eval.records.load_comparison`:
+    Each folder gives one comparison (:func:`~pourbench.eval.load_comparison`:
     one dataset and version); what either left out is in :attr:`Comparison.notes`,
     each note led by its folder, the first saying so where both name one folder."""
     same = Path(run_dir).resolve() == Path(reference_dir).resolve()

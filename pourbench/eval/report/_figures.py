@@ -14,7 +14,7 @@ from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
-from ..records import INVALID_MARK, REFERENCE, JobRecord, label_by_config, reported_label
+from ..records._records import INVALID_MARK, REFERENCE, JobRecord, label_by_config, reported_label
 
 SPLIT_TITLES = {
     "cup": "unseen cup", "container": "unseen container", "material": "unseen material",
@@ -202,7 +202,7 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
         p = out_dir / f"forest_{metric}.png"
         if plot_forest(records, metric, p, colors):
             written.append(p)
-    # critical-difference diagrams over the (split, fold) blocks (docs: pourbench.eval._stats)
+    # critical-difference diagrams over the (split, fold) blocks (docs: pourbench.eval.report._stats)
     for metric in ("w1_ratio", "pour_error_pct"):
         res = rank_test(records, metric)
         if len(res["avg_rank"]) >= 2:

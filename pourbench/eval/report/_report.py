@@ -14,10 +14,10 @@ from scipy import stats
 from ..._manifest import claim
 from ..._utils import atomic_write_text
 from ...data import DEFAULT_FOLDS, SPLITS
-from ..metrics import METRICS, report_metrics
+from ..metrics._registry import METRICS, report_metrics
 from ...units import PHYSICAL_LIMIT_DEG
-from ..records import (INVALID_MARK, REFERENCE, JobRecord, config_id, contenders, label_by_config,
-                       load_comparison)
+from ..records._records import INVALID_MARK, REFERENCE, JobRecord, config_id, contenders, label_by_config
+from ..records._selection import load_comparison
 from ._stats import PER_TRIAL, metric_intervals, paired_tests
 from ._tables import orderings_markdown, significance_markdown, summary_markdown
 from ._verdict import verdict_markdown
@@ -176,7 +176,7 @@ def report_markdown(df: pd.DataFrame, failed: list[JobRecord], records: list[Job
     """``report.md``: one table per metric (methods x splits), the per-seed tables, the
     significance section (with ``records``), then the failed jobs; with a ``verdict``
     rule (``protocols/paper.toml``), the paper's verdicts beside the rule's first;
-    ``notes``: what was left out of the folder (:func:`~pourbench.eval.records.load_comparison`)."""
+    ``notes``: what was left out of the folder (:func:`~pourbench.eval.load_comparison`)."""
     lines = ["# pourbench report", ""]
     if len(df):
         lines.append(f"dataset {df.dataset_hash.iloc[0]}, pourbench {df.version.iloc[0]}, "
@@ -253,7 +253,7 @@ def write_outputs(out_dir: str | PathLike, paths: Iterable[str | PathLike], verd
     """Write ``summary.csv`` and ``report.md`` of the results folder ``out_dir`` from the
     job files ``paths`` (with the ``verdict`` section where the run's protocol has a rule).
 
-    One comparison only (:func:`~pourbench.eval.records.load_comparison`): the records of
+    One comparison only (:func:`~pourbench.eval.load_comparison`): the records of
     ``paths`` of ``dataset_hash`` (default: the one ``out_dir/run.toml`` records, a run's
     own; else the dataset with the most records) and ``version`` (default: its newest not
     newer than this pourbench), each configuration of a label apart; the report names

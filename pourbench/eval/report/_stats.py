@@ -40,9 +40,10 @@ import numpy as np
 from scipy import stats
 
 from ...data import SPLITS
-from ..metrics import (METRICS, N_BOOT, combine_seeds, resample_counts, resample_key, seed_counts,
-                       shifted_percentile_interval, statistic_replicates)
-from ..records import REFERENCE, JobRecord, contenders, with_metric
+from ..metrics._bootstrap import N_BOOT, resample_counts, resample_key
+from ..metrics._intervals import combine_seeds, seed_counts, shifted_percentile_interval, statistic_replicates
+from ..metrics._registry import METRICS
+from ..records._records import REFERENCE, JobRecord, contenders, with_metric
 
 # the paired tests' metrics, and those whose cells get the test-trial bootstrap (the registry says)
 PER_TRIAL = tuple(m.name for m in METRICS.values() if m.paired_test)

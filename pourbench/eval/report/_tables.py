@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...data import SPLITS
-from ..records import JobRecord
+from ..records._records import JobRecord
 from ._stats import paired_tests, rank_dominance, rank_test, split_orderings
 
 

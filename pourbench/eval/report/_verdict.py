@@ -3,7 +3,7 @@
 The paper (Huang & Sun, Sec. "Identifying success") compares the normalised histograms
 h1 (demo vs demo) and h2 (generated vs demo) *by eye*, and only for its own LSTM.  Here a
 rule written in the protocol before the run turns the W1-ratio and its 95 % interval
-(the report's, :func:`~pourbench.eval.report.metric_intervals`) into a verdict:
+(the report's, :func:`~pourbench.eval.metric_intervals`) into a verdict:
 
 * ``success``: the whole interval lies below ``success_below``;
 * ``failure``: the whole interval lies above ``failure_above``;
@@ -19,7 +19,7 @@ the cell's.
 from __future__ import annotations
 
 from ...data import SPLITS
-from ..records import JobRecord, label_by_config, reported_label
+from ..records._records import JobRecord, label_by_config, reported_label
 from ._stats import job_w1_bootstrap, metric_intervals, w1_interval
 
 __all__ = ["VERDICTS", "RULE_VERDICTS", "VERDICT_KEYS", "check_verdict_rule", "verdict_of", "verdict_markdown"]
