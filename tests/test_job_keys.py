@@ -104,3 +104,19 @@ def test_an_entry_point_named_unlike_its_class_is_refused(tmp_path, monkeypatch)
         get_method_class("edited")
     sys.modules.pop("edited_plugin", None)
     sys.modules.pop("edited_plugin._core", None)
+
+
+def test_a_methods_recipe_is_in_its_job_keys_and_only_in_its_own(small_dataset, tmp_path, monkeypatch):
+    from pourbench.methods import LSTMGenerator
+
+    cfg = build_config(methods=["lstm", "dmp"], splits=["cup"], tune=False, reference=False)
+
+    def keys():
+        return {j.method: j.key() for j in plan_jobs(small_dataset, "d.npz", "h", cfg, tmp_path, 1)}
+
+    before = keys()
+    recipe = LSTMGenerator.get_tag("recipe")
+    monkeypatch.setitem(LSTMGenerator._tags, "recipe", {**recipe, "minibatch": {"vel": [8, 0.02]}})
+    after = keys()
+    assert after["lstm"] != before["lstm"]
+    assert after["dmp"] == before["dmp"]

@@ -171,3 +171,22 @@ def test_the_default_preset_trains_vel_to_the_papers_band_and_records_the_copy_b
     # copy-the-last-velocity, computed here from the trials themselves
     per = [np.mean(np.diff(lab.theta[i, :L], 2) ** 2) for i, L in enumerate(lab.lengths)]
     assert err["copy_last_mse"] == pytest.approx(np.mean(per), rel=1e-4)
+
+
+def test_a_tasks_own_batch_size_and_learning_rate_are_the_ones_it_trains_with():
+    import dataclasses
+
+    vel = _tasks(0, n=48)[0]
+    own = dataclasses.replace(vel, batch_trials=16, lr=2e-2)
+    by_call = train_networks([vel], lr=2e-2, schedule="minibatch", buckets=48 // 16, progress=False)[0][0]
+    by_task = train_networks([own], schedule="minibatch", progress=False)[0][0]
+    default = train_networks([vel], schedule="minibatch", progress=False)[0][0]  # 32 trials, lr 5e-3
+    assert _same(by_task, by_call)
+    assert not _same(by_task, default)
+
+
+def test_the_default_recipe_is_the_lstm_tasks_and_in_its_tag():
+    from pourbench.methods._presets import MINIBATCH, RECIPE
+
+    assert LSTMGenerator.get_tag("recipe") == RECIPE
+    assert RECIPE["minibatch"]["vel"] == list(MINIBATCH["vel"]) and RECIPE["epochs"]["default"]["stp"] == 20

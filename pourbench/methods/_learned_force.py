@@ -15,7 +15,7 @@ from ..sim import Environment
 from ..units import DT
 from ._base import NotFittedError
 from ._networks import SeqNet, SequenceScaling
-from ._presets import network_seeds, preset_epochs, preset_schedule
+from ._presets import minibatch_recipe, network_seeds, preset_epochs, preset_schedule
 from ._training import NetworkTask, train_networks
 
 
@@ -49,8 +49,9 @@ class ForceModel:
         sc = scaling
         x = sc.force_inputs(train.padded("theta", "zero"), train.context).astype(np.float32)
         y = (train.padded("force", "zero") - sc.f_mean) / sc.f_std
+        batch_trials, lr = minibatch_recipe("frc", preset_schedule(self.preset))
         return NetworkTask("frc", x, y, train.lengths, "regression", 1, preset_epochs(self.preset, self.epochs)["frc"],
-                           network_seeds(seed)["frc"])
+                           network_seeds(seed)["frc"], batch_trials=batch_trials, lr=lr)
 
     def adopt(self, net: SeqNet, log, train, scaling: SequenceScaling) -> ForceModel:
         """Take ``net`` (trained on :meth:`task`) as the fitted network."""

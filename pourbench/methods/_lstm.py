@@ -27,8 +27,8 @@ from ._base import Contexts, TrajectoryGenerator, check_is_fitted
 from ._learned_force import ForceModel, LearnedForceEnv
 from ._networks import SequenceScaling, plot_training_curves
 from ._final_rest import stop_labels
-from ._presets import (NETWORKS, PRESETS, VEL_TARGET_MSE, checkpoint_epochs, network_seeds, preset_epochs,
-                       preset_schedule)
+from ._presets import (NETWORKS, PRESETS, RECIPE, VEL_TARGET_MSE, checkpoint_epochs, minibatch_recipe, network_seeds,
+                       preset_epochs, preset_schedule)
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options, Table
 
@@ -39,10 +39,11 @@ class LSTMGenerator(TrajectoryGenerator):
     ----------
     preset : {"default", "paper", "smoke"}
         How the networks train.  ``paper``: 4000 / 2000 / 2000 epochs of vel / stp / frc,
-        one full-batch Adam step per epoch.  ``default``: mini-batches of ~32 trials (Adam,
-        lr 5e-3, gradients clipped to norm 1); vel trains until its teacher-forced error
-        on the training trials is at most 0.005 (deg/step)^2 (the paper's band,
-        0.002-0.005), at most 300 epochs; stp and frc 40 epochs.  ``smoke``: short full
+        one full-batch Adam step per epoch.  ``default``: mini-batches of trials of similar
+        length, gradients clipped to norm 1 (Adam; vel and stp 16 trials at lr 1e-2, frc 32
+        at 5e-3: :data:`~pourbench.methods._presets.MINIBATCH`); vel trains until its
+        teacher-forced error on the training trials is at most 0.005 (deg/step)^2 (the
+        paper's band, 0.002-0.005), at most 300 epochs; stp 20 epochs, frc 40.  ``smoke``: short full
         batch, for tests.
     epochs : dict, optional
         Override the preset's epochs, e.g. ``{"vel": 500}``.
@@ -75,7 +76,7 @@ class LSTMGenerator(TrajectoryGenerator):
     name = "lstm"
     # no closed-loop checkpoint selection: the paper has none (lstm-robust keeps it)
     _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "tolerance",
-             "cost": "heavy", "run_options": ("preset", "device"),
+             "cost": "heavy", "run_options": ("preset", "device"), "recipe": RECIPE,
              # a benchmark judges in its own environment (the physics, or one frc per split shared by
              # every method), so the method's own frc is not trained there; no bars inside workers
              "harness_defaults": {"train_frc": False, "progress": False},
@@ -144,10 +145,14 @@ class LSTMGenerator(TrajectoryGenerator):
         # the loss is in units of omega_std^2; 0.9: an epoch's mean loss is taken while the
         # weights still move, a little above the error the network ends the epoch with
         target_loss = None if target is None else 0.9 * target / sc.omega_std ** 2
+        schedule = preset_schedule(self.preset)
+        (vel_batch, vel_lr), (stp_batch, stp_lr) = (minibatch_recipe(k, schedule) for k in ("vel", "stp"))
         return [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
-                            epochs["vel"], seeds["vel"], checkpoints=ck["vel"], target_loss=target_loss),
+                            epochs["vel"], seeds["vel"], checkpoints=ck["vel"], target_loss=target_loss,
+                            batch_trials=vel_batch, lr=vel_lr),
                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
-                            "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"])]
+                            "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"],
+                            batch_trials=stp_batch, lr=stp_lr)]
 
     def _fit_teacher_forced(self, train, seed, with_frc):
         """The paper's training: vel and stp on the demonstrations (and ``_augment``'s

@@ -9,21 +9,35 @@ PRESETS = {
     # the paper's epochs, one full-batch Adam step per epoch
     "paper": {"vel": 4000, "stp": 2000, "frc": 2000},
     # mini-batches: the most epochs; vel stops once it reaches VEL_TARGET_MSE
-    "default": {"vel": 300, "stp": 40, "frc": 40},
+    "default": {"vel": 300, "stp": 20, "frc": 40},
     "smoke": {"vel": 150, "stp": 80, "frc": 80},  # full batch, for tests on small datasets
 }
 # "full": one full-batch Adam step per epoch (the paper); "minibatch": one Adam step per
-# ~32 trials of similar length, lr 5e-3, gradients clipped to norm 1.  Measured on the cup
-# split (975 trials): minibatches reach vel's teacher-forced 0.005 (deg/step)^2 in 75
-# epochs and 36 s, full batch in ~1,000 epochs and 390 s (docs/design.md 5.4).
+# bucket of trials of similar length, gradients clipped to norm 1, at each network's own
+# batch size and learning rate (MINIBATCH).  Measured on the cup split (975 trials,
+# docs/design.md 5.4): full batch reaches vel's teacher-forced 0.005 (deg/step)^2 in ~1,000
+# epochs and 390 s; 32 trials at lr 5e-3 in 81 epochs and 33 s; 16 trials at lr 1e-2 in 25.
 SCHEDULES = {"paper": "full", "default": "minibatch", "smoke": "full"}
 LEARNING_RATES = {"full": 0.01, "buckets": 0.01, "minibatch": 5e-3}
 #: vel trains until its teacher-forced error on the training trials is at most this,
 #: (deg/step)^2 (the paper reports 0.002-0.005, writing the unit as "mm"); per preset
 VEL_TARGET_MSE = {"default": 0.005}
-MINIBATCH_TRIALS = 32
+MINIBATCH_TRIALS = 32  # the "minibatch" schedule's trials per step where a network names none
+#: the "minibatch" schedule per network: (trials per Adam step, learning rate).  vel and stp:
+#: 16 trials at 1e-2 reach vel's target in 25-61 epochs where 32 at 5e-3 took 81-141, in
+#: 0.38-0.53x the CPU time (cup, material, cup+container+material, seed 0:
+#: benchmarks/bench_lstm_recipe.py); stp's teacher-forced accuracy after 20 epochs is
+#: 0.993-0.994 there, within 0.15 points of the old recipe's 40 epochs (0.993-0.995) and
+#: 0.1-0.2 below its own 40.  frc (the learned environment: no job of the default run
+#: trains it) keeps the recipe its committed judges were trained with.
+MINIBATCH = {"vel": (16, 1e-2), "stp": (16, 1e-2), "frc": (MINIBATCH_TRIALS, LEARNING_RATES["minibatch"])}
 NETWORKS = ("vel", "stp", "frc")
 N_CHECKPOINTS = 4  # per network, evenly spaced over its epochs; the closed-loop validation picks one
+#: everything a preset's name stands for, JSON-able: the LSTM methods' ``recipe`` tag, so
+#: that a job key changes with the recipe (a record of another recipe is never reused)
+RECIPE = {"epochs": PRESETS, "schedules": SCHEDULES, "learning_rates": LEARNING_RATES,
+          "vel_target_mse": VEL_TARGET_MSE, "minibatch": {k: list(v) for k, v in MINIBATCH.items()},
+          "checkpoints": N_CHECKPOINTS}
 
 
 def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
@@ -34,6 +48,12 @@ def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
     if unknown:
         raise ValueError(f"unknown network(s) {sorted(unknown)} in epochs; the networks are {', '.join(NETWORKS)}")
     return {**PRESETS[preset], **(epochs or {})}
+
+
+def minibatch_recipe(key: str, schedule: str) -> tuple[int | None, float | None]:
+    """Network ``key``'s (trials per step, learning rate) under ``schedule`` (``None``: the
+    schedule's own, for every schedule but ``"minibatch"``)."""
+    return MINIBATCH.get(key, (None, None)) if schedule == "minibatch" else (None, None)
 
 
 def preset_schedule(preset: str) -> str:

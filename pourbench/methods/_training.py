@@ -18,8 +18,9 @@ padded only to its own longest trial; the loss is weighted so that loss and grad
 equal the padded full batch's); ``"buckets"`` takes one step per bucket (a minibatch of
 trials of similar length), the buckets in an order fixed by the epoch number, so that a
 network's schedule never depends on which others are trained beside it; ``"minibatch"``
-is ``"buckets"`` with buckets of about :data:`~._presets.MINIBATCH_TRIALS` trials and
-gradients clipped to norm 1 (trained one network at a time).  A task with a
+is ``"buckets"`` with buckets of about a task's ``batch_trials`` trials (default
+:data:`~._presets.MINIBATCH_TRIALS`) and gradients clipped to norm 1 (trained one network
+at a time).  A task with a
 ``target_loss`` stops after the first epoch whose mean loss is at most it.
 
 The three networks of several seeds (``vel``, ``stp``, ``frc`` x seeds) see the same
@@ -78,6 +79,9 @@ class NetworkTask:
     checkpoints: tuple = ()  # epochs after which a copy of the network is kept
     target_loss: float | None = None  # stop once an epoch's mean loss is at most this
     init: SeqNet | None = None  # start from these weights instead of SeqNet's under ``seed``
+    # this network's own trials per Adam step and learning rate (None: the call's); one network at a time
+    batch_trials: int | None = None
+    lr: float | None = None
 
 
 class MaskedAdam:
@@ -233,8 +237,10 @@ def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float | None 
 
     All tasks must be over the same trials (the same ``n`` and ``T``).  ``lr``: default
     the schedule's (:data:`~._presets.LEARNING_RATES`).  ``buckets``: default
-    :func:`default_buckets` (``"minibatch"``: one per ~32 trials).  ``batched``: default
-    True on CUDA, False on the CPU; ``"minibatch"`` and target losses always train one
+    :func:`default_buckets` (``"minibatch"``: one per task's ``batch_trials``, default
+    :data:`~._presets.MINIBATCH_TRIALS`).  A task's own ``lr`` and ``batch_trials`` win over
+    the call's defaults.  ``batched``: default True on CUDA, False on the CPU;
+    ``"minibatch"``, target losses and a task's own ``lr``/``batch_trials`` always train one
     network at a time.
 
     Returns, per task, ``(net, log, snapshots)``: the trained :class:`SeqNet` (on the
@@ -249,15 +255,21 @@ def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float | None 
         lr = LEARNING_RATES[schedule] if schedule in LEARNING_RATES else 0.01
     if batched is None:
         batched = str(device).startswith("cuda")
-    if schedule == "minibatch" or any(t.target_loss is not None for t in tasks):
+    if schedule == "minibatch" or any(t.target_loss is not None or t.lr is not None or t.batch_trials is not None
+                                      for t in tasks):
         batched = False
-    if buckets is None:
-        buckets = max(1, n // MINIBATCH_TRIALS) if schedule == "minibatch" else default_buckets(n)
     # by the trials' longest length over the tasks (vel's T_i - 1 and stp's T_i order them alike)
-    Lk = np.stack([np.asarray(t.lengths) for t in tasks])
-    groups = length_buckets(Lk.max(0), buckets)
-    kernel = _train_batched if batched else _train_one_by_one
-    return kernel(tasks, groups, hidden, lr, schedule, device, progress, desc)
+    longest = np.stack([np.asarray(t.lengths) for t in tasks]).max(0)
+
+    def groups_of(task):
+        count = buckets
+        if count is None:
+            count = max(1, n // (task.batch_trials or MINIBATCH_TRIALS)) if schedule == "minibatch" else default_buckets(n)
+        return length_buckets(longest, count)
+
+    if batched:
+        return _train_batched(tasks, groups_of(tasks[0]), hidden, lr, schedule, device, progress, desc)
+    return _train_one_by_one(tasks, groups_of, hidden, lr, schedule, device, progress, desc)
 
 
 def _init_net(task, hidden):
@@ -268,14 +280,15 @@ def _init_net(task, hidden):
     return net
 
 
-def _train_one_by_one(tasks, groups, hidden, lr, schedule, device, progress, desc):
+def _train_one_by_one(tasks, groups_of, hidden, lr, schedule, device, progress, desc):
     from tqdm.auto import tqdm
 
     results = []
     for task in tasks:
         t0 = time.perf_counter()
+        groups = groups_of(task)
         net = _init_net(task, hidden).to(device)
-        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        opt = torch.optim.Adam(net.parameters(), lr=task.lr if task.lr is not None else lr)
         L = np.asarray(task.lengths)
         x = torch.as_tensor(np.asarray(task.x), dtype=torch.float32)
         y = torch.as_tensor(np.asarray(task.y), dtype=torch.float32)

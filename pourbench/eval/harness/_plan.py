@@ -65,7 +65,8 @@ class JobSpec:
         """Everything that determines the job's result, and nothing else: the method's
         config less its result-neutral parameters, the split, fold and seed, the
         environment (with the frc's preset where the frc judges), the dataset, the
-        package version and, when tuned, the candidates searched."""
+        package version, the method's ``recipe`` tag where it has one and, when tuned, the
+        candidates searched."""
         neutral = method_class(self.method).get_tag("result_neutral_params")
         config = {"method": self.config["method"],
                   "params": {k: v for k, v in self.config["params"].items() if k not in neutral}}
@@ -75,6 +76,9 @@ class JobSpec:
             ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
         if self.tune:  # what is searched is part of what determines the result
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
+        recipe = method_class(self.method).get_tag("recipe")
+        if recipe is not None:  # what its options stand for (a preset's epochs and learning rates)
+            ident["recipe"] = recipe
         if self.third_party:  # a plugin's code is not pourbench's version
             ident["code"] = method_code_identity(self.method)
         return ident
