@@ -262,10 +262,11 @@ def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float | None 
     longest = np.stack([np.asarray(t.lengths) for t in tasks]).max(0)
 
     def groups_of(task):
-        count = buckets
-        if count is None:
-            count = max(1, n // (task.batch_trials or MINIBATCH_TRIALS)) if schedule == "minibatch" else default_buckets(n)
-        return length_buckets(longest, count)
+        if buckets is not None:
+            return length_buckets(longest, buckets)
+        if schedule == "minibatch":
+            return length_buckets(longest, max(1, n // (task.batch_trials or MINIBATCH_TRIALS)))
+        return length_buckets(longest, default_buckets(n))
 
     if batched:
         return _train_batched(tasks, groups_of(tasks[0]), hidden, lr, schedule, device, progress, desc)
