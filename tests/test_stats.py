@@ -6,7 +6,7 @@ from scipy import stats
 
 from pourbench.data import SPLITS
 from pourbench.eval import JobRecord, paired_tests, rank_test
-from pourbench.eval.report._stats import cell_intervals, holm
+from pourbench.eval.report._stats import cell_intervals, holm, signed_rank_p
 from pourbench.eval.report._tables import significance_markdown
 
 
@@ -255,3 +255,15 @@ def test_mean_metrics_bootstrap_their_trial_mean():
         r.per_trial["stopped"] = [1.0] * int(40 * p) + [0.0] * (40 - int(40 * p))
     est, lo, hi = cell_intervals(recs, "stopped")["c", "cup"]
     assert 0.0 <= lo <= est <= hi <= 1.0 and hi - lo > 0.5 and est == pytest.approx((4 + 36 + 38) / 120)
+
+
+def test_the_signed_rank_p_value_is_scipys_wilcoxon_with_zeros_split():
+    rng = np.random.default_rng(5)
+    cases = [rng.integers(-3, 4, 13).astype(float)]  # the permutation path's largest n (2**13 flips)
+    for n in (3, 5, 8, 10, 14, 30, 60):
+        cases.append(rng.standard_normal(n))  # no ties: scipy's exact or asymptotic path
+        tied = rng.integers(-3, 4, n).astype(float)  # ties and zeros: the permutation path up to n = 13
+        cases.append(tied if np.any(tied) else tied + 1)
+        cases.append(np.round(rng.standard_normal(n), 1) + 0.5)  # ties, no zeros
+    for d in cases:
+        assert signed_rank_p(d) == pytest.approx(stats.wilcoxon(d, zero_method="zsplit").pvalue, rel=1e-12, abs=0)

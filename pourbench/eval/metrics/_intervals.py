@@ -140,9 +140,11 @@ def _weighted_statistic(sorted_values: np.ndarray, counts: np.ndarray, statistic
     total = counts.sum(1)
     if statistic == "mean":
         return (counts @ sorted_values) / total
-    cum = np.cumsum(counts, axis=1)
-    lo = (total - 1) // 2
-    hi = total // 2
+    # in the counts' own integer type (a cumulative count is at most n): the report passes
+    # int16 counts, a quarter of int64's memory traffic in the passes below
+    cum = np.cumsum(counts, axis=1, dtype=counts.dtype)
+    lo = ((total - 1) // 2).astype(counts.dtype)
+    hi = (total // 2).astype(counts.dtype)
     # the first position whose cumulative count exceeds the rank
     i_lo = (cum <= lo[:, None]).sum(1)
     i_hi = (cum <= hi[:, None]).sum(1)

@@ -76,6 +76,8 @@ def _pool_folds(parts: list[tuple[float, np.ndarray]]) -> tuple[float, np.ndarra
 def _shared_counts(n: int, n_boot: int, key: int) -> np.ndarray:
     """The trial resamples of a (split, fold), drawn once for every method and metric of a report."""
     counts = resample_counts(n, n_boot, key)
+    if n < np.iinfo(np.int16).max:  # the same counts, in the smallest type that holds them (faster to sort by)
+        counts = counts.astype(np.int16)
     counts.flags.writeable = False
     return counts
 
@@ -171,6 +173,35 @@ def holm(p_values) -> np.ndarray:
     return adj
 
 
+#: where scipy's ``wilcoxon`` (method ``"auto"``) turns to an exact permutation test: ties or
+#: zeros among at most this many differences (2**13 sign flips are below its 9,999 resamples)
+PERMUTATION_MAX_N = 13
+
+
+def _zsplit_rank_sum(d: np.ndarray, axis: int = -1) -> np.ndarray:
+    """The signed-rank statistic with zeros split: the ranks of ``|d|`` (ties averaged) summed
+    over the positive differences, plus half the ranks of the zero ones."""
+    d = np.moveaxis(d, axis, -1)
+    r = stats.rankdata(np.abs(d), method="average", axis=-1)
+    return (r * (d > 0)).sum(-1) + (r * (d == 0)).sum(-1) / 2
+
+
+def signed_rank_p(d: np.ndarray) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of the paired differences ``d (n,)``, zeros
+    split: ``scipy.stats.wilcoxon(d, zero_method="zsplit").pvalue``, the same value.
+
+    Where scipy takes its exact permutation path (ties or zeros, n <= 13) the statistic goes
+    to ``scipy.stats.permutation_test`` vectorised: scipy's own ``wilcoxon`` hands it there
+    one sign flip at a time (``apply_along_axis``), 4 s for each such pair, two thirds of the
+    report's statistics on ``results/default``.  ``tests/test_stats.py`` holds the two equal.
+    """
+    d = np.asarray(d, float)
+    if d.size <= PERMUTATION_MAX_N and ((d == 0).any() or np.unique(np.abs(d)).size < d.size):
+        return float(stats.permutation_test((d,), _zsplit_rank_sum, vectorized=True, permutation_type="samples",
+                                            alternative="two-sided", axis=-1).pvalue)
+    return float(stats.wilcoxon(d, zero_method="zsplit").pvalue)
+
+
 def paired_tests(records: list[JobRecord], metric: str) -> list[dict]:
     """Per split and pair of methods: Wilcoxon signed-rank on per-trial values, Holm-adjusted
     within the split.  Rows: split, a, b, median difference (a - b), p, p_holm, significant.
@@ -195,10 +226,7 @@ def paired_tests(records: list[JobRecord], metric: str) -> list[dict]:
             xa = np.array([va[ia.index(t)] for t in common])
             xb = np.array([vb[ib.index(t)] for t in common])
             d = xa - xb
-            if np.allclose(d, 0):
-                p = 1.0
-            else:
-                p = float(stats.wilcoxon(xa, xb, zero_method="zsplit").pvalue)
+            p = 1.0 if np.allclose(d, 0) else signed_rank_p(d)
             block.append({"split": sp, "a": a, "b": b, "n": len(common), "median_diff": float(np.median(d)),
                           "p": p})
         for row, adj in zip(block, holm([r["p"] for r in block]) if block else []):
