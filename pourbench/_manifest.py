@@ -59,6 +59,12 @@ def written_by_pourbench(folder: str | os.PathLike) -> set[str]:
     return set(got.get("files", []))
 
 
+def overwrite_allowed() -> bool:
+    """Whether :func:`claim` takes files pourbench did not write here (inside :func:`overwriting`):
+    what a worker process that writes for the caller must be told."""
+    return _OVERWRITE.get()
+
+
 def claim(path: str | os.PathLike) -> Path:
     """Make ``path`` pourbench's to write: raise :class:`ForeignFileError` naming it when it
     exists and its folder's manifest does not list it (unless :func:`overwriting`); else list

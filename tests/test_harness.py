@@ -93,6 +93,10 @@ def test_figures_regenerate_from_results_alone(bench_data, tmp_path):
     assert main(["figures", str(tmp_path / "r"), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "grid__knn.png").exists()
     assert (tmp_path / "figs" / "histograms" / "mean__cup+container+material.png").exists()
+    # drawn by two worker processes beside this one, the same files byte for byte
+    assert main(["figures", str(tmp_path / "r"), "--out", str(tmp_path / "alone"), "--jobs", "1"]) == 0
+    drawn = {p.relative_to(tmp_path / "figs"): p.read_bytes() for p in (tmp_path / "figs").rglob("*.png")}
+    assert drawn == {p.relative_to(tmp_path / "alone"): p.read_bytes() for p in (tmp_path / "alone").rglob("*.png")}
     # a directory without job files is a usage error, not a traceback
     (tmp_path / "empty").mkdir()
     assert main(["figures", str(tmp_path / "empty"), "--out", str(tmp_path / "none")]) == 2

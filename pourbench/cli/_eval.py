@@ -103,13 +103,14 @@ def _finished_records(results, show: bool = True):
 
 
 def _cmd_figures(args):
+    at_least(args.jobs, 1, "--jobs")
     records = _finished_records(args.results)
     out = str(writable_dir(args.out or Path(args.results) / "figures", "--out"))
     labels = {r.method for r in label_by_config(records)}
     split = sorted(m for m in labels - {r.method for r in records} if not m.endswith(INVALID_MARK))
     if split:
         note("a method ran with several configurations in this folder; drawn apart as " + ", ".join(split))
-    paths = make_figures(records, out)
+    paths = make_figures(records, out, n_jobs=args.jobs)
     print(f"wrote {len(paths)} figures to {out}/")
     return 0
 
@@ -259,6 +260,7 @@ def add_eval_commands(sub) -> None:
     f.add_argument("--overwrite", action="store_true",
                    help="replace files in the output folders that pourbench did not write (they are listed in no "
                         ".pourbench-manifest.json; without it the command stops, exit 2, naming the first)")
+    f.add_argument("--jobs", type=int, default=2, help="processes drawing the histograms (default 2)")
     f.set_defaults(func=_cmd_figures)
     rb = sub.add_parser("robustness", help="the same protocol on several lab draws: does the ranking hold?",
                         description="Run the benchmark on synthetic labs drawn with each --lab-seeds seed (into "

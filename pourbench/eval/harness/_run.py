@@ -247,7 +247,7 @@ def run_benchmark(config: RunConfig | None = None, data: str | PathLike | None =
     t1 = time.perf_counter()
     records = write_outputs(out, paths, config.verdict)
     if figures_dir is not None and records and not figures_up_to_date(records, figures_dir):
-        make_figures(records, figures_dir)
+        make_figures(records, figures_dir, n_jobs=jobs if backend == "loky" else 1)
         if config.verdict:
             paper_figures(records, figures_dir, config.verdict["method"])
     phases["report_figures_s"] = time.perf_counter() - t1

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..._plotting import subplots
-from ..._manifest import claim
+from ..._manifest import claim, overwrite_allowed, overwriting
 from ..._utils import atomic_write_text
 from ...data import SPLITS
 from ._stats import metric_intervals, rank_test
@@ -101,13 +101,17 @@ def figures_up_to_date(records: list[JobRecord], out_dir: str | PathLike) -> boo
     return p.exists() and p.read_text().strip() == records_digest(records)
 
 
-def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path]:
+def make_figures(records: list[JobRecord], out_dir: str | PathLike, n_jobs: int = 1) -> list[Path]:
     """Write every figure of the finished ``records`` into ``out_dir``; returns the paths.
 
     Long on purpose: one pass that draws each figure in turn (a block each: the paper's
     histograms per method, the heatmap, the examples, the pour-error boxes, the forest and
     CD plots) from the same chosen records, methods and colours, so that every figure of
     one folder agrees with the others.
+
+    ``n_jobs`` > 1: the histograms are drawn by that many worker processes (loky's
+    reusable pool: a run's job workers, where they are still alive) while this process draws
+    the other figures; the same files either way.
 
     ``out_dir/.records_digest`` records what they were drawn from (see
     :func:`figures_up_to_date`)."""
@@ -121,31 +125,19 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
     splits = [s for s in SPLITS if any(sp == s for _, sp in chosen)]
     colors = method_colors(methods)
     written = []
-    # the paper's figures: one per split per method, and a grid per method
-    for m in methods:
-        fig_grid, axes = subplots(2, 4, figsize=(13, 5.6))
-        for ax in axes.ravel()[len(splits):]:
-            ax.axis("off")
-        for ax, sp in zip(axes.ravel(), splits):
-            rec = chosen.get((m, sp))
-            if rec is None:
-                ax.axis("off")
-                continue
-            _hist_axes(ax, rec, colors[m])
-            ax.set_title(SPLIT_TITLES[sp], fontsize=8)
-            fig, a = subplots(figsize=(3.4, 2.4))
-            _hist_axes(a, rec, colors[m])
-            a.set_title(f"{m}: generalising on an {SPLIT_TITLES[sp]}", fontsize=8)
-            a.legend(fontsize=6, loc="center right")
-            p = out_dir / "histograms" / f"{_file_label(m)}__{sp}.png"
-            _save(fig, p)
-            written.append(p)
-        axes.ravel()[0].legend(fontsize=6)
-        fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated vs other demos)")
-        fig_grid.tight_layout()
-        p = out_dir / f"grid__{_file_label(m)}.png"
-        _save(fig_grid, p)
-        written.append(p)
+    # the paper's figures, one per split per method and a grid per method: 8 of the folder's ~12
+    # figures per method, drawn by workers while this process draws the others
+    per_method = [(m, {sp: chosen[m, sp] for sp in splits if (m, sp) in chosen}, colors[m], splits, out_dir,
+                   overwrite_allowed()) for m in methods]
+    pending, histograms = [], []
+    if n_jobs > 1:
+        from joblib.externals.loky import get_reusable_executor
+
+        executor = get_reusable_executor(max_workers=n_jobs)
+        pending = [executor.submit(_method_histograms, *args) for args in per_method]
+    else:
+        for args in per_method:
+            histograms += _method_histograms(*args)
     # score heatmap
     rows = [{"method": r.method, "split": r.split, "w1_ratio": r.metrics["w1_ratio"]} for r in records]
     table = pd.DataFrame(rows).groupby(["method", "split"]).w1_ratio.mean().unstack()[splits]
@@ -210,7 +202,42 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike) -> list[Path
             p.parent.mkdir(parents=True, exist_ok=True)
             plot_critical_difference(res, p, metric)
             written.append(p)
+    for job in pending:
+        histograms += job.result()
+    written = histograms + written
     atomic_write_text(claim(out_dir / DIGEST_FILE), records_digest(records) + "\n")
+    return written
+
+
+def _method_histograms(m: str, by_split: dict, color, splits: list[str], out_dir: Path,
+                       overwrite: bool) -> list[Path]:
+    """Method ``m``'s histogram figures: one per split and the grid of all (in a worker, or here)."""
+    with overwriting(overwrite):  # the caller's --overwrite, in whichever process draws
+        _seaborn()
+        written = []
+        fig_grid, axes = subplots(2, 4, figsize=(13, 5.6))
+        for ax in axes.ravel()[len(splits):]:
+            ax.axis("off")
+        for ax, sp in zip(axes.ravel(), splits):
+            rec = by_split.get(sp)
+            if rec is None:
+                ax.axis("off")
+                continue
+            _hist_axes(ax, rec, color)
+            ax.set_title(SPLIT_TITLES[sp], fontsize=8)
+            fig, a = subplots(figsize=(3.4, 2.4))
+            _hist_axes(a, rec, color)
+            a.set_title(f"{m}: generalising on an {SPLIT_TITLES[sp]}", fontsize=8)
+            a.legend(fontsize=6, loc="center right")
+            p = out_dir / "histograms" / f"{_file_label(m)}__{sp}.png"
+            _save(fig, p)
+            written.append(p)
+        axes.ravel()[0].legend(fontsize=6)
+        fig_grid.suptitle(f"{m}: DTW histograms, h1 (demos) vs h2 (generated vs other demos)")
+        fig_grid.tight_layout()
+        p = out_dir / f"grid__{_file_label(m)}.png"
+        _save(fig_grid, p)
+        written.append(p)
     return written
 
 
