@@ -190,3 +190,27 @@ def test_the_default_recipe_is_the_lstm_tasks_and_in_its_tag():
 
     assert LSTMGenerator.get_tag("recipe") == RECIPE
     assert RECIPE["minibatch"]["vel"] == list(MINIBATCH["vel"]) and RECIPE["epochs"]["default"]["stp"] == 20
+
+
+def test_a_target_loss_stops_only_where_the_final_weights_reach_the_confirmation():
+    import dataclasses
+
+    from pourbench.methods._training import _loss_scale, bucket_loss
+
+    vel = dataclasses.replace(_tasks(0, n=48)[0], epochs=60, target_loss=1e9)  # any epoch's mean reaches it
+    assert len(train_networks([vel], schedule="minibatch", progress=False)[0][1].loss) == 1
+    # the loss after one epoch, then a confirmation between it and the loss after 60
+    one = train_networks([dataclasses.replace(vel, epochs=1, target_loss=None)], schedule="minibatch",
+                         progress=False)[0][0]
+    x, y = torch.as_tensor(vel.x), torch.as_tensor(vel.y, dtype=torch.float32)
+    mask = (torch.arange(x.shape[1])[None] < torch.as_tensor(vel.lengths)[:, None]).float()
+    scale = _loss_scale("regression", np.asarray(vel.lengths))
+
+    def loss(net):
+        with torch.no_grad():
+            return float(bucket_loss(net(x), y, mask, "regression", scale))
+
+    confirm = 0.8 * loss(one)
+    net, log, _ = train_networks([dataclasses.replace(vel, confirm_loss=confirm)], schedule="minibatch",
+                                 progress=False)[0]
+    assert 1 < len(log.loss) < 60 and loss(net) <= confirm * (1 + 1e-5)

@@ -143,13 +143,15 @@ class LSTMGenerator(TrajectoryGenerator):
         reps = xa_vel.shape[0] // x_vel.shape[0]
         ck = {k: checkpoint_epochs(epochs[k]) for k in ("vel", "stp")}
         # the loss is in units of omega_std^2; 0.9: an epoch's mean loss is taken while the
-        # weights still move, a little above the error the network ends the epoch with
+        # weights still move, a little above the error the network ends the epoch with; the
+        # stop is confirmed on the final weights (at lr 1e-2 their error can be above the mean)
         target_loss = None if target is None else 0.9 * target / sc.omega_std ** 2
+        confirm_loss = None if target is None else 0.99 * target / sc.omega_std ** 2  # float32 vs 64 margin
         schedule = preset_schedule(self.preset)
         (vel_batch, vel_lr), (stp_batch, stp_lr) = (minibatch_recipe(k, schedule) for k in ("vel", "stp"))
         return [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
                             epochs["vel"], seeds["vel"], checkpoints=ck["vel"], target_loss=target_loss,
-                            batch_trials=vel_batch, lr=vel_lr),
+                            confirm_loss=confirm_loss, batch_trials=vel_batch, lr=vel_lr),
                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
                             "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"],
                             batch_trials=stp_batch, lr=stp_lr)]

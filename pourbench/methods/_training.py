@@ -21,7 +21,9 @@ network's schedule never depends on which others are trained beside it; ``"minib
 is ``"buckets"`` with buckets of about a task's ``batch_trials`` trials (default
 :data:`~._presets.MINIBATCH_TRIALS`) and gradients clipped to norm 1 (trained one network
 at a time).  A task with a
-``target_loss`` stops after the first epoch whose mean loss is at most it.
+``target_loss`` stops after the first epoch whose mean loss is at most it (and, with a
+``confirm_loss``, whose final weights' loss over every trial is at most that: an epoch's
+mean is taken while the weights still move).
 
 The three networks of several seeds (``vel``, ``stp``, ``frc`` x seeds) see the same
 training trials, so they can share one pass over time: their weights are stacked along a
@@ -77,7 +79,8 @@ class NetworkTask:
     epochs: int
     seed: int
     checkpoints: tuple = ()  # epochs after which a copy of the network is kept
-    target_loss: float | None = None  # stop once an epoch's mean loss is at most this
+    target_loss: float | None = None  # stop once an epoch's mean loss is at most this ...
+    confirm_loss: float | None = None  # ... and its final weights' loss over all trials at most this
     init: SeqNet | None = None  # start from these weights instead of SeqNet's under ``seed``
     # this network's own trials per Adam step and learning rate (None: the call's); one network at a time
     batch_trials: int | None = None
@@ -319,9 +322,17 @@ def _train_one_by_one(tasks, groups_of, hidden, lr, schedule, device, progress, 
                 snaps[epoch + 1] = _copy_net(net, task, hidden)
             bar.set_postfix(loss=f"{total:.4g}", refresh=False)
             if task.target_loss is not None and total <= task.target_loss:
-                break
+                if task.confirm_loss is None or _loss_over_all(net, data, task, L) <= task.confirm_loss:
+                    break
         results.append((net.cpu(), TrainingLog(losses, time.perf_counter() - t0), snaps))
     return results
+
+
+@torch.no_grad()
+def _loss_over_all(net, data, task, lengths) -> float:
+    """The task's loss of ``net`` as it is, over every trial (the full batch's scale)."""
+    scale = _loss_scale(task.kind, lengths)
+    return float(sum(bucket_loss(net(xb), yb, mb, task.kind, scale) for xb, yb, mb, _ in data))
 
 
 def _copy_net(net, task, hidden):
