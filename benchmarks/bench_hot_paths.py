@@ -166,6 +166,14 @@ def main(argv=None):
     flops = 3 * 2 * 4 * H * (n_in + H) * trial_steps
     rows.append(("LSTM epoch (vel, cup split, 975 trials)", f"{te:.2f} s", f"{flops / 1e9:.2f} GFLOP of products",
                  flops / rates["gemm"], te))
+    # the same epoch under 0.6.0's recipe (32 trials per step): fewer, larger steps per epoch,
+    # and 3x the epochs to the band (results/bench_lstm_recipe.md)
+    import dataclasses
+
+    old = dataclasses.replace(vel, batch_trials=32, lr=5e-3)
+    te_old = best(lambda: train_networks([old], schedule="minibatch", progress=False), 2)
+    rows.append(("LSTM epoch, 0.6.0's recipe (32 trials per step)", f"{te_old:.2f} s",
+                 f"{flops / 1e9:.2f} GFLOP of products", flops / rates["gemm"], te_old))
 
     # the report: summary.csv and report.md from the committed default run's 126 records
     from pourbench.eval import write_outputs
