@@ -68,7 +68,7 @@ def test_the_report_and_summary_average_one_dataset_only(tmp_path):
 def test_figures_draw_one_dataset_and_note_the_other(tmp_path, monkeypatch, capsys):
     folder = _two_datasets(tmp_path / "r")
     drawn = []
-    monkeypatch.setattr("pourbench.cli._eval.make_figures", lambda records, out: drawn.extend(records) or [])
+    monkeypatch.setattr("pourbench.cli._eval.make_figures", lambda records, out, **kw: drawn.extend(records) or [])
     assert main(["figures", str(folder), "--out", str(tmp_path / "figs")]) == 0
     # the heatmap's knn cell: 0.194, not 0.150 and 0.194 averaged to 0.17
     assert sum(r.metrics["w1_ratio"] for r in drawn) / len(drawn) == pytest.approx(0.194)

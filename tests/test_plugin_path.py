@@ -79,3 +79,14 @@ def test_a_reference_of_another_dataset_is_refused_naming_both(reference, tmp_pa
                  "--jobs", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert f"--against {other} holds results of dataset 0000" in err and "this run's data is" in err
+
+
+def test_a_session_runs_one_job_at_a_time_then_two(reference, tmp_path):
+    """A notebook's class runs each job on a worker of its own (--jobs 1); a later run of the
+    same session on two workers takes the pool over (it was an AttributeError of joblib's)."""
+    from pourbench.eval import run_benchmark
+
+    for jobs in (1, 2):
+        rep = run_benchmark(methods={"timid": TimidMean}, against=reference, out_dir=tmp_path / f"j{jobs}",
+                            jobs=jobs, progress=False, figures_dir=tmp_path / f"figs{jobs}")
+        assert rep.ok and len(rep.done) == 1, jobs

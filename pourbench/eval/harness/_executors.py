@@ -91,12 +91,14 @@ def _alone(specs, wait):
     """Each job in turn on one loky worker; one that kills its worker gets a failed record
     naming the death (or the timeout its worker ended it for), and the next job gets a new
     worker."""
-    from joblib.externals.loky import get_reusable_executor
+    from joblib.executor import get_memmapping_executor
     from joblib.externals.loky.process_executor import TerminatedWorkerError
 
     for s in specs:
         try:
-            yield get_reusable_executor(max_workers=1).submit(run_job, s, wait).result()
+            # joblib's executor, not loky's bare one: a later Parallel of this process (a run
+            # on several workers, the figures) takes the pool over only if it is joblib's
+            yield get_memmapping_executor(1).submit(run_job, s, wait).result()
         except TerminatedWorkerError as exc:
             timed_out = _ended_for_timeout(s)
             if timed_out is not None:

@@ -109,9 +109,9 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike, n_jobs: int 
     CD plots) from the same chosen records, methods and colours, so that every figure of
     one folder agrees with the others.
 
-    ``n_jobs`` > 1: the histograms are drawn by that many worker processes (loky's
-    reusable pool: a run's job workers, where they are still alive) while this process draws
-    the other figures; the same files either way.
+    ``n_jobs`` > 1: the histograms are drawn by that many worker processes (joblib's loky
+    pool: a run's job workers, where they are still alive) while this process draws the
+    other figures; the same files either way.
 
     ``out_dir/.records_digest`` records what they were drawn from (see
     :func:`figures_up_to_date`)."""
@@ -131,10 +131,12 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike, n_jobs: int 
                    overwrite_allowed()) for m in methods]
     pending, histograms = [], []
     if n_jobs > 1:
-        from joblib.externals.loky import get_reusable_executor
+        from joblib import Parallel, delayed
 
-        executor = get_reusable_executor(max_workers=n_jobs)
-        pending = [executor.submit(_method_histograms, *args) for args in per_method]
+        # joblib's pool (the harness's jobs ran on it): its generator dispatches in a thread
+        # of its own, so this process draws the other figures meanwhile
+        pending = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")(
+            delayed(_method_histograms)(*args) for args in per_method)
     else:
         for args in per_method:
             histograms += _method_histograms(*args)
@@ -202,8 +204,8 @@ def make_figures(records: list[JobRecord], out_dir: str | PathLike, n_jobs: int 
             p.parent.mkdir(parents=True, exist_ok=True)
             plot_critical_difference(res, p, metric)
             written.append(p)
-    for job in pending:
-        histograms += job.result()
+    for paths in pending:
+        histograms += paths
     written = histograms + written
     atomic_write_text(claim(out_dir / DIGEST_FILE), records_digest(records) + "\n")
     return written
