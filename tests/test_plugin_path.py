@@ -88,5 +88,5 @@ def test_a_session_runs_one_job_at_a_time_then_two(reference, tmp_path):
 
     for jobs in (1, 2):
         rep = run_benchmark(methods={"timid": TimidMean}, against=reference, out_dir=tmp_path / f"j{jobs}",
-                            jobs=jobs, progress=False, figures_dir=tmp_path / f"figs{jobs}")
+                            jobs=jobs, progress=False)
         assert rep.ok and len(rep.done) == 1, jobs
