@@ -176,7 +176,7 @@ def given_config(method, params: dict) -> dict:
 def plan_jobs(dataset: PourDataset, dataset_path: str | PathLike, dataset_hash: str, config,
               out_dir: str | PathLike, threads: int) -> list[JobSpec]:
     """One :class:`JobSpec` per (method, split, fold, seed) of ``config`` (a
-    :class:`~pourbench.eval.harness.RunConfig`), in that order; then, where the data is a
+    :class:`~pourbench.eval.RunConfig`), in that order; then, where the data is a
     lab draw and ``config.reference``, the human reference's
     (:mod:`~pourbench.eval.harness._reference`).
 

@@ -4,7 +4,7 @@ A cell of the benchmark (one method on one split) is a crossed design: ``k`` tra
 seeds, each rolled out on the same ``n`` test trials.  Its estimate is the mean over
 seeds of a statistic of the trials (the W1-ratio, a median, a mean).  What is uncertain
 is both which trials were drawn and which seeds were, so a resample draws both
-(:func:`seed_counts` for the seeds, :func:`~pourbench.eval.metrics.resample_counts` for
+(:func:`seed_counts` for the seeds, :func:`~pourbench.eval.metrics._bootstrap.resample_counts` for
 the trials, applied to every seed: a hard trial is hard for all of them), and the
 statistic of resample ``b`` is the mean, over the drawn seeds, of each seed's value on
 the drawn trials (:func:`combine_seeds`).  A resample of k seeds carries ``(k - 1) / k``

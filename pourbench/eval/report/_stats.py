@@ -7,7 +7,7 @@ stores), so it can be redrawn for any results directory without rerunning a job.
   split) is k seeds crossed with n test trials, so a resample draws both: the seeds with
   replacement (deviations scaled by sqrt(k/(k-1))) and the trials with replacement, the
   same trial draws for every seed, method and metric of the (split, fold)
-  (:func:`~pourbench.eval.metrics.resample_counts`, 2,000 resamples); the resample's
+  (:func:`~pourbench.eval.metrics._bootstrap.resample_counts`, 2,000 resamples); the resample's
   value is the mean over the drawn seeds of each seed's statistic on the drawn trials
   (:mod:`pourbench.eval.metrics._intervals`).  The per-trial metrics (median absolute
   pour error, median paired DTW, the means of spill, success and the rollout endings)
