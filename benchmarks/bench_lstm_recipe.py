@@ -39,16 +39,14 @@ def vel_to_target(train, sc, seed, batch_trials, lr):
 def stp_curve(train, sc, seed):
     _, stp = LSTMGenerator().training_tasks(train, seed, sc)
     stp = dataclasses.replace(stp, epochs=40, checkpoints=(10, 20, 30, 40))
-    t0 = time.process_time()
     net, log, snaps = train_networks([stp], schedule="minibatch", progress=False)[0]
-    seconds = time.process_time() - t0
     x = torch.tensor(stp.x)
     mask = np.arange(stp.y.shape[1])[None, :] < np.asarray(stp.lengths)[:, None]
     acc = {}
     with torch.no_grad():
         for epoch, snap in snaps.items():
             acc[epoch] = float((snap(x).argmax(-1).numpy() == stp.y)[mask].mean())
-    return acc, {e: log.loss[e - 1] for e in (10, 20, 40)}, seconds
+    return acc, {e: log.loss[e - 1] for e in (10, 20, 40)}
 
 
 def main():
@@ -68,7 +66,7 @@ def main():
         vel_task = LSTMGenerator().training_tasks(train, args.seed, sc)[0]
         e_old, s_old, l_old = vel_to_target(train, sc, args.seed, *OLD)
         e_new, s_new, l_new = vel_to_target(train, sc, args.seed, vel_task.batch_trials, vel_task.lr)
-        acc, loss, _ = stp_curve(train, sc, args.seed)
+        acc, loss = stp_curve(train, sc, args.seed)
         print(f"| {name} | {len(train)} | {e_old} -> {e_new} | {s_old:.1f} -> {s_new:.1f} | {s_new / s_old:.2f} "
               f"| {l_old:.4f} / {l_new:.4f} | {' / '.join(f'{acc[e]:.4f}' for e in sorted(acc))} "
               f"| {' / '.join(f'{loss[e]:.4f}' for e in (10, 20, 40))} |", flush=True)
