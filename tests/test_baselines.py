@@ -70,3 +70,68 @@ def test_gmr_ds_returns_upright_and_stops_on_its_own(small_dataset):
     e = ending(r.theta, r.lengths, r.stopped)
     assert e["stopped"].mean() >= 0.95 and not e["cut"].any(), e
     assert not out_of_range(r.theta, r.lengths, top).any()
+
+
+def _dba_cases():
+    rng = np.random.default_rng(7)
+    for case in range(12):
+        n = int(rng.integers(2, 25))
+        if case % 3 == 0:  # small integers: many tied paths, where the tie-breaking shows
+            series = [rng.integers(0, 4, size=rng.integers(3, 15)).astype(float) for _ in range(n)]
+        else:
+            series = [np.cumsum(rng.normal(size=rng.integers(20, 90))) for _ in range(n)]
+        size = int(rng.integers(3, 50))
+        init = np.interp(np.linspace(0, 1, size), np.linspace(0, 1, len(series[0])), series[0])
+        yield series, init
+
+
+def test_dba_is_tslearns_barycenter_bit_for_bit():
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from tslearn.barycenters import dtw_barycenter_averaging
+    from tslearn.utils import to_time_series_dataset
+
+    from pourbench.methods._dba import dba
+
+    for series, init in _dba_cases():
+        with warnings.catch_warnings(record=True) as theirs:
+            warnings.simplefilter("always", ConvergenceWarning)
+            want = dtw_barycenter_averaging(to_time_series_dataset(series), barycenter_size=init.size,
+                                            init_barycenter=init[:, None], max_iter=10)[:, 0]
+        with warnings.catch_warnings(record=True) as ours:
+            warnings.simplefilter("always", ConvergenceWarning)
+            got = dba(series, init, max_iter=10)
+        assert np.array_equal(got, want)
+        assert len(ours) == len(theirs)
+
+
+def test_dba_of_copies_of_one_series_is_that_series():
+    from pourbench.methods._dba import dba
+
+    s = np.sin(np.linspace(0, 3, 40)) * 50
+    np.testing.assert_allclose(dba([s, s, s], np.zeros(40)), s, atol=1e-12)
+
+
+def test_a_context_fit_is_shared_only_within_the_scope_and_is_the_fit_it_would_make(monkeypatch):
+    from pourbench.methods import ContextRegressor, _contextual
+    from pourbench.methods._contextual import shared_context_fits
+
+    rng = np.random.default_rng(0)
+    z, y = rng.normal(size=(40, 3)), rng.normal(size=(40, 1))
+    alone = ContextRegressor("kernel_ridge", 1).fit(z, y)
+    fits = []
+    real = ContextRegressor._estimator
+    monkeypatch.setattr(ContextRegressor, "_estimator", lambda self, n: fits.append(n) or real(self, n))
+    with shared_context_fits():
+        a = ContextRegressor("kernel_ridge", 1).fit(z, y)
+        b = ContextRegressor("kernel_ridge", 1).fit(z, y)
+        ContextRegressor("kernel_ridge", 2).fit(z, y)  # another seed: other folds, its own fit
+        ContextRegressor("kernel_ridge", 1).fit(z, y + 1)  # other targets: its own fit
+    assert len(fits) == 3
+    assert b.model_ is not a.model_  # a copy: refitting one leaves the other
+    for m in (a, b):
+        np.testing.assert_array_equal(m.predict(z[:7]), alone.predict(z[:7]))
+    assert _contextual._SHARED_FITS.get() is None
+    ContextRegressor("kernel_ridge", 1).fit(z, y)
+    assert len(fits) == 4  # outside the scope every fit is made

@@ -108,6 +108,64 @@ def test_gmr_regularisation_is_relative_to_scale():
     assert small[0, 0] / 1e-4 == pytest.approx(1.0, abs=0.02)
 
 
+def _clusters(n_per=600, d=3, k=4, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.concatenate([rng.normal(size=(n_per, d)) @ rng.normal(size=(d, d)) * 0.3 + rng.normal(size=d) * 3
+                           for _ in range(k)])
+
+
+@pytest.mark.parametrize("n_steps", [1, 3, 8])
+def test_em_takes_scikit_learns_steps(n_steps):
+    # the same seeding and the same E and M steps: after a fixed number of steps the
+    # parameters agree with scikit-learn's to rounding (no convergence test involved)
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.mixture import GaussianMixture
+
+    from pourbench.methods._em import fit_gaussian_mixture
+
+    for d, k in ((3, 4), (2, 7)):
+        X = _clusters(d=d, k=k)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            want = GaussianMixture(k, covariance_type="full", reg_covar=1e-3, init_params="k-means++",
+                                   random_state=3, max_iter=n_steps, tol=0).fit(X)
+            got = fit_gaussian_mixture(X, k, reg_covar=1e-3, random_state=3, max_iter=n_steps, tol=0)
+        for name in ("weights_", "means_", "covariances_", "precisions_cholesky_", "precisions_"):
+            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-9, atol=1e-12, err_msg=name)
+        assert got.lower_bound_ == pytest.approx(want.lower_bound_, rel=1e-12)
+        assert got.n_iter_ == want.n_iter_ == n_steps and not got.converged_
+
+
+def test_em_converges_where_scikit_learn_does_and_scores_like_it():
+    from sklearn.mixture import GaussianMixture
+
+    from pourbench.methods._em import fit_gaussian_mixture
+
+    X = _clusters(seed=1)
+    want = GaussianMixture(4, covariance_type="full", reg_covar=1e-4, init_params="k-means++", random_state=0,
+                           n_init=2).fit(X)
+    got = fit_gaussian_mixture(X, 4, reg_covar=1e-4, random_state=0, n_init=2)
+    assert got.converged_ and got.n_iter_ == want.n_iter_
+    np.testing.assert_allclose(got.means_, want.means_, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(got.score_samples(X), want.score_samples(X), rtol=1e-9)  # sklearn's own scoring
+    assert np.isclose(got.weights_.sum(), 1.0)
+
+
+def test_em_refuses_a_collapsed_component_and_warns_when_not_converged():
+    from sklearn.exceptions import ConvergenceWarning
+
+    from pourbench.methods._em import fit_gaussian_mixture
+
+    with pytest.raises(ValueError, match="not positive definite"):
+        fit_gaussian_mixture(np.zeros((20, 2)), 2, reg_covar=0.0, random_state=0)
+    with pytest.raises(ValueError, match="n_samples >= n_components"):
+        fit_gaussian_mixture(np.ones((3, 2)), 4)
+    with pytest.warns(ConvergenceWarning, match="did not converge"):
+        fit_gaussian_mixture(_clusters(), 4, random_state=0, max_iter=2, tol=0)
+
+
 def test_fpca_reconstructs_and_explains_variance():
     t = np.linspace(0, 1, 120)
     rng = np.random.default_rng(4)

@@ -164,6 +164,30 @@ def test_jobs_runlongest_first(bench_data):
     assert test_steps == sorted(test_steps, reverse=True)
 
 
+def test_every_seed_0_job_starts_before_the_seeds_that_wait_for_its_tuning(bench_data):
+    # the tuning of a (method, split, fold) is made once, by whichever of its seeds comes
+    # first; seeds side by side would leave a worker waiting on its lock
+    from pourbench.data import load
+    from pourbench.eval import RunConfig
+    from pourbench.eval.harness._plan import longest_first, plan_jobs
+
+    ds = load(bench_data)
+    specs = plan_jobs(ds, bench_data, ds.content_hash(),
+                      RunConfig(["gmr", "mean", "lstm"], reference=False, splits=list(SPLITS3), seeds=3,
+                                preset="smoke"), "/tmp/unused", 1)
+    order = longest_first(specs, ds)
+    assert sorted(order, key=id) == sorted(specs, key=id)
+    heavy = [s for s in order if s.method == "lstm"]
+    assert order[:len(heavy)] == heavy
+    for group in (heavy, order[len(heavy):]):
+        seeds = [s.seed for s in group]
+        assert seeds == sorted(seeds, key=lambda k: k > 0), seeds
+    first = {}
+    for i, s in enumerate(order):
+        first.setdefault((s.method, s.split), i)
+        assert first[s.method, s.split] <= i and order[first[s.method, s.split]].seed == 0
+
+
 def test_retained_freed_memory_is_reused():
     # a large block: mmap'd and handed back on free by default; from the heap, and kept, after
     code = """if True:
@@ -264,6 +288,44 @@ def test_tuning_is_chosen_once_and_shared_by_the_seeds(bench_data, tmp_path):
     assert recs[0].extra["fitted_params"] == recs[1].extra["fitted_params"]
     assert recs[1].extra["tuning"]["cached"] and recs[0].extra["tuning"]["table"] == recs[1].extra["tuning"]["table"]
     assert recs[0].metrics != recs[1].metrics  # the seed still changes the fit
+
+
+def test_waiting_for_another_process_tuning_the_job_is_timed_apart_from_tuning(bench_data, tmp_path):
+    import threading
+    import time
+
+    from filelock import FileLock
+
+    from pourbench.data import load, split
+    from pourbench.eval import RunConfig
+    from pourbench.eval.harness._caches import tuned_params
+    from pourbench.eval.harness._plan import plan_jobs
+
+    ds = load(bench_data)
+    spec = plan_jobs(ds, bench_data, ds.content_hash(), RunConfig(["fpca"], reference=False, splits=SPLITS3[:1]),
+                     tmp_path, 1)[0]
+    train, _ = split(ds, spec.split, spec.fold)
+    first = {}
+    params, record = tuned_params(spec, train, first)
+    assert record["searched"] and first["tune_wait_s"] < 0.5
+    (lock_path,) = (tmp_path / "cache").rglob("tune-*.lock")
+    held, release = threading.Event(), threading.Event()
+
+    def other_process_tuning():
+        with FileLock(str(lock_path)):
+            held.set()
+            release.wait(5)
+
+    other = threading.Thread(target=other_process_tuning)
+    other.start()
+    held.wait(5)
+    threading.Timer(1.0, release.set).start()
+    waited = {}
+    t0 = time.perf_counter()
+    again, cached = tuned_params(spec, train, waited)
+    other.join()
+    assert again == params and cached["cached"]
+    assert 0.9 <= waited["tune_wait_s"] <= time.perf_counter() - t0
 
 
 def test_k_folds_start_with_the_default_and_spread_over_the_elements(bench_data):

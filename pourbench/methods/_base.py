@@ -87,8 +87,9 @@ TAGS = {
     "run_options": ((), "run-level options the method takes as parameters (`\"preset\"`, `\"device\"`)"),
     "harness_defaults": ({}, "parameter defaults a benchmark run applies unless the user sets them"),
     "result_neutral_params": ((), "parameters that never change a result (left out of job keys)"),
-    "recipe": (None, "what the method's named options stand for (e.g. each preset's epochs and learning rates), "
-                     "JSON-able: part of its job keys, so a record of another recipe is never reused"),
+    "recipe": (None, "what the method's named options stand for (e.g. each preset's epochs and learning rates) "
+                     "and the algorithms its fit runs where they changed (e.g. its EM), JSON-able: part of its job "
+                     "keys, so a record of another recipe is never reused"),
     "generation_params": ((), "parameters only `reset`/`step` read, never `fit`: the inner validation fits "
                               "candidates that differ only in them once (`check_generation_params_not_fitted` "
                               "holds it)"),

@@ -17,7 +17,9 @@ from .. import _libm as libm
 from ._base import OpenLoopGenerator, TrajectoryGenerator
 from ._contextual import (N_NORMALISED, ContextRegressor, ParametricOpenLoop, duration_steps, nearest_demos, resample,
                           time_normalise)
+from ._dba import dba
 from ._dmp import DMP, integrate
+from ._em import ALGORITHM as EM_ALGORITHM
 from ._progress import poured_fraction
 from ._fpca import FPCA
 from ._gmr import GMR
@@ -99,7 +101,7 @@ class GMRGenerator(ParametricOpenLoop):
     """
 
     name = "gmr"
-    _tags = {"stochastic": True}
+    _tags = {"stochastic": True, "recipe": {"em": EM_ALGORITHM}}
     _parameter_constraints = {"n_components": [Interval(int, 1, 64)], "n_neighbors": [Interval(int, 1, None)],
                               "n_time": [Interval(int, 10, 1000)], "reg_covar": [Interval(float, 0, 1, "right")],
                               "regressor": REGRESSOR}
@@ -249,7 +251,8 @@ class KNNGenerator(OpenLoopGenerator):
 
 class MeanGenerator(OpenLoopGenerator):
     """The mean time-normalised trajectory played over the mean duration (or, with
-    ``barycenter=True``, tslearn's DTW barycenter of the demos)."""
+    ``barycenter=True``, the demos' DTW barycenter: :func:`~pourbench.methods._dba.dba`,
+    tslearn's DBA iterations bit for bit, compiled once)."""
 
     name = "mean"
     _parameter_constraints = {"barycenter": [bool]}
@@ -269,16 +272,11 @@ class MeanGenerator(OpenLoopGenerator):
         demos = [t - t[0] for t in train.theta_list()]
         steps = int(round(train.lengths.mean()))
         if self.barycenter:
-            from tslearn.barycenters import dtw_barycenter_averaging
-            from tslearn.utils import to_time_series_dataset
-
             sub = [resample(d, max(20, len(d) // 4)) for d in demos]
             size = int(round(np.mean([len(d) for d in sub])))
             # start from the time-normalised mean: deterministic, and DBA only refines it
-            init = time_normalise(sub, size).mean(0)[:, None]
-            bary = dtw_barycenter_averaging(to_time_series_dataset(sub), barycenter_size=size,
-                                            init_barycenter=init, max_iter=10)[:, 0]
-            self.curve_ = resample(bary, steps)
+            init = time_normalise(sub, size).mean(0)
+            self.curve_ = resample(dba(sub, init, max_iter=10), steps)
         else:
             self.curve_ = resample(time_normalise(demos).mean(0), steps)
         return self
@@ -314,7 +312,7 @@ class GMRDynamicGenerator(TrajectoryGenerator):
     """
 
     name = "gmr-ds"
-    _tags = {"stochastic": True, "force_feedback": True,
+    _tags = {"stochastic": True, "force_feedback": True, "recipe": {"em": EM_ALGORITHM},
              "generation_params": ("return_tau", "stop_tolerance", "duration_margin")}
     _parameter_constraints = {"n_components": [Interval(int, 1, 64)], "reg_covar": [Interval(float, 0, 1, "right")],
                               "subsample": [Interval(int, 1, 100)], "return_tau": [Interval(float, 0, 10, "right")],

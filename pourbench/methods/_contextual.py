@@ -8,6 +8,10 @@ how they turn predicted parameters back into a trajectory.
 
 from __future__ import annotations
 
+import contextlib
+import copy
+from contextvars import ContextVar
+
 import numpy as np
 from sklearn.base import clone
 from sklearn.kernel_ridge import KernelRidge
@@ -51,6 +55,26 @@ class LibmRBFKernelRidge(KernelRidge):
         return libm.exp(K, out=K)
 
 
+_SHARED_FITS: ContextVar[dict | None] = ContextVar("shared_context_fits", default=None)
+
+
+@contextlib.contextmanager
+def shared_context_fits():
+    """Within this context a :class:`ContextRegressor` (of a named kind) fitted again on the
+    same context, targets and seed takes a copy of the first fit instead of refitting.
+
+    The fit is deterministic, so the copy is the fit it would make (tested): the inner
+    validation's candidates that differ in what the regressor never sees (``gmr``'s
+    mixture, ``gmr-ds``'s flow: both regress only the duration) share one cross-validated
+    kernel ridge.  Scoped, not global, so that nothing outlives the search that shares it.
+    """
+    token = _SHARED_FITS.set({})
+    try:
+        yield
+    finally:
+        _SHARED_FITS.reset(token)
+
+
 class ContextRegressor:
     """Predict per-demo parameters from the context ``z``.
 
@@ -78,9 +102,19 @@ class ContextRegressor:
 
     def fit(self, z, Y):
         Y = np.asarray(Y, float)
+        shared = _SHARED_FITS.get()
+        key = None
+        if shared is not None and isinstance(self.kind, str):
+            z_arr = np.ascontiguousarray(z, float)
+            key = (self.kind, self.seed, z_arr.shape, z_arr.tobytes(), Y.shape, np.ascontiguousarray(Y).tobytes())
+            if key in shared:
+                self.__dict__.update(copy.deepcopy(shared[key]))
+                return self
         self.x_scaler_ = StandardScaler().fit(z)
         self.y_mean_, self.y_std_ = Y.mean(0), np.where(Y.std(0) > 1e-12, Y.std(0), 1.0)
         self.model_ = self._estimator(len(z)).fit(self.x_scaler_.transform(z), (Y - self.y_mean_) / self.y_std_)
+        if key is not None:
+            shared[key] = copy.deepcopy({k: getattr(self, k) for k in ("x_scaler_", "y_mean_", "y_std_", "model_")})
         return self
 
     def predict(self, z):

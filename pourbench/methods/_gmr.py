@@ -1,19 +1,20 @@
-"""Gaussian mixture regression on top of scikit-learn's ``GaussianMixture``.
+"""Gaussian mixture regression.
 
-The joint density of all columns is a GMM fitted by EM (k-means++ initialisation,
-seeded).  Columns are standardised first, so the covariance regularisation
-``reg_covar`` is relative to each column's scale.  Prediction conditions every component
-on the given columns and mixes them with responsibilities computed in log space
-(log-sum-exp), so far-away queries do not underflow to 0/0.
+The joint density of all columns is a GMM fitted by EM (k-means++ initialisation, seeded;
+scikit-learn's algorithm, compiled: :func:`~pourbench.methods._em.fit_gaussian_mixture`).
+Columns are standardised first, so the covariance regularisation ``reg_covar`` is relative
+to each column's scale.  Prediction conditions every component on the given columns and
+mixes them with responsibilities computed in log space (log-sum-exp), so far-away queries
+do not underflow to 0/0.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
-from sklearn.mixture import GaussianMixture
 
 from .. import _libm as libm
+from ._em import fit_gaussian_mixture
 
 
 class GMR:
@@ -26,7 +27,7 @@ class GMR:
         Added to the diagonal of every covariance, in units of the standardised data.
     random_state : int
     max_iter, n_init : int
-        Passed to :class:`sklearn.mixture.GaussianMixture`.
+        As :class:`sklearn.mixture.GaussianMixture`'s.
     """
 
     def __init__(self, n_components: int = 5, reg_covar: float = 1e-4, random_state: int = 0,
@@ -43,9 +44,8 @@ class GMR:
         self.mean_ = X.mean(0)
         self.scale_ = np.where(X.std(0) > 1e-12, X.std(0), 1.0)
         Xs = (X - self.mean_) / self.scale_
-        self.gmm_ = GaussianMixture(self.n_components, covariance_type="full", reg_covar=self.reg_covar,
-                                    init_params="k-means++", random_state=self.random_state,
-                                    max_iter=self.max_iter, n_init=self.n_init).fit(Xs)
+        self.gmm_ = fit_gaussian_mixture(Xs, self.n_components, reg_covar=self.reg_covar,
+                                         random_state=self.random_state, max_iter=self.max_iter, n_init=self.n_init)
         self.n_dims_ = X.shape[1]
         self._cache = {}
         return self

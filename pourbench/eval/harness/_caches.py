@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from collections.abc import Sequence
 from os import PathLike as _OsPathLike
 
@@ -19,6 +20,7 @@ from ...data import PourDataset, load, split
 from ..metrics._dtw import dtw_matrix
 from ..metrics._outcome import has_ground_truth
 from ._judge import cache_path, validation_for
+from ._reference import method_class
 from ._plan import JobSpec
 from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, tune
 
@@ -58,19 +60,29 @@ def demo_dtw_matrix(out_dir: PathLike, dataset: PourDataset, split_name: str, fo
     return D
 
 
-def tuned_params(spec: JobSpec, train: PourDataset) -> tuple[dict, dict]:
+def tuned_params(spec: JobSpec, train: PourDataset, timing: dict | None = None) -> tuple[dict, dict]:
     """The job's tuned parameters: chosen once per (method config, split, fold) with
     :data:`~pourbench.eval.harness._tuning.TUNING_SEED` and shared by every seed (the seeds
-    measure the spread of the fit given its configuration), cached in ``OUT/cache/``."""
+    measure the spread of the fit given its configuration), cached in ``OUT/cache/``.
+
+    ``timing``: where given, ``timing["tune_wait_s"]`` is set to the seconds spent waiting
+    for another process that was tuning the same job (its lock), which is no tuning work of
+    this job's."""
     ident = {"config": spec.config, "tuning": candidates(spec.method, spec.params), "budget": TUNING_BUDGET,
              "version": __version__, "horizon_s": spec.horizon_s}
+    recipe = method_class(spec.method).get_tag("recipe")
+    if recipe is not None:  # what the method's fits compute, as in its job keys
+        ident["recipe"] = recipe
     if spec.env != "physics":  # (the physics' key stays what it was)
         ident["env"], ident["frc_preset"] = spec.env, spec.preset
     ident = json.dumps(ident, sort_keys=True)
     digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
     p = cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")
     p.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
     with FileLock(str(p) + ".lock"):
+        if timing is not None:
+            timing["tune_wait_s"] = time.perf_counter() - t0
         if p.exists():
             try:
                 got = json.loads(p.read_text())

@@ -265,6 +265,7 @@ def _fill_record(spec: JobSpec, record: JobRecord) -> None:
     train, test = split(ds, spec.split, spec.fold)
     D_test = demo_dtw_matrix(spec.out_dir, ds, spec.split, spec.fold, spec.dataset_hash, spec.threads)
     horizon = horizon_steps(spec.horizon_s, ds.dt)
+    waited = {}
     if spec.method == REFERENCE:  # the lab pours the test trials again: nothing to tune or fit
         params, tuning, method, checkpointed = {}, None, None, False
         tune_s = fit_s = judge_s = 0.0
@@ -278,8 +279,8 @@ def _fill_record(spec: JobSpec, record: JobRecord) -> None:
         if spec.tune and not checkpointed:
             # chosen on the training trials only; the lab's ground truth serves the validation
             # rollouts (as a robot would), never the fit
-            params, tuning = tuned_params(spec, train)
-        tune_s = time.perf_counter() - t0
+            params, tuning = tuned_params(spec, train, waited)
+        tune_s = time.perf_counter() - t0 - waited.get("tune_wait_s", 0.0)
         method = get_method(spec.method, **params)
         t0 = time.perf_counter()
         if checkpointed:
@@ -353,5 +354,7 @@ def _fill_record(spec: JobSpec, record: JobRecord) -> None:
     record.timing = {"tune_s": tune_s, "fit_s": fit_s, "rollout_s": rollout_s, "dtw_scores_s": scoring_s,
                      "bootstrap_s": bootstrap_s,
                      "outcome_s": outcome_s}
+    if waited.get("tune_wait_s", 0.0) > 0.01:  # idle, not work: the time breakdown shows it apart
+        record.timing["tune_wait_s"] = waited["tune_wait_s"]
     if spec.env != "physics":
         record.timing["judge_s"] = judge_s

@@ -215,7 +215,13 @@ def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
     """Jobs in the order that keeps every worker busy to the end (longest processing time
     first): methods tagged ``cost = "heavy"`` (training is most of a default run's CPU
     time) by the time steps they train on, then the rest by the DTW cells of their
-    test-vs-generated matrix."""
+    test-vs-generated matrix.
+
+    Within each of the two groups every seed-0 job comes before the other seeds' jobs:
+    a job's tuning is computed once per (method, split, fold) and shared by its seeds
+    (:func:`~pourbench.eval.harness._caches.tuned_params`), so a seed started beside the
+    job that tunes would only wait for it, a worker idle (measured on ``results/default``'s
+    0.6 records, where seeds ran side by side: 70 s of waiting, most of it ``gmr-ds``'s)."""
     sizes = {}
     for s in specs:
         if (s.split, s.fold) not in sizes:
@@ -225,6 +231,6 @@ def longest_first(specs: list[JobSpec], ds: PourDataset) -> list[JobSpec]:
 
     def key(s):
         train_steps, test_cells = sizes[s.split, s.fold]
-        return (not heavy[s.method], -(train_steps if heavy[s.method] else test_cells))
+        return (not heavy[s.method], s.seed > 0, -(train_steps if heavy[s.method] else test_cells))
 
     return sorted(specs, key=key)

@@ -48,6 +48,7 @@ import numpy as np
 
 from ...data import PourDataError, PourDataset, split, split_kinds
 from ...methods import get_method, get_method_class, rollout
+from ...methods._contextual import shared_context_fits
 from ...sim import PhysicsEnv
 from ..metrics._dtw import dtw_matrix
 from ..metrics._outcome import ending, outcome
@@ -266,28 +267,37 @@ def tune(method: str, fixed: dict, train: PourDataset, split_name: str, seed: in
     generation_only = set(get_method_class(method).get_tag("generation_params"))
     fitted = {}  # candidates that differ only in generation parameters share one fit
     table = []
-    for cand in cands:
-        row = {"params": cand}
-        params = {**cand, **fixed}
-        fit_key = repr(sorted((k, v) for k, v in params.items() if k not in generation_only))
-        try:
-            if fit_key in fitted:
-                model = copy.deepcopy(fitted[fit_key]).set_params(**params)
-                scores = validation_scores(model, None, inner_test, seed, D_test, env, validation.ground_truth,
-                                           validation.horizon_s)
-            else:
-                model = get_method(method, **params)
-                scores = validation_scores(model, inner_train, inner_test, seed, D_test, env, validation.ground_truth,
-                                           validation.horizon_s)
-                if generation_only:
-                    fitted[fit_key] = model
-            row.update(scores)
-        except Exception as exc:  # a configuration that fails is scored last, not fatal
-            row.update({name: (-np.inf if name == "stopped" else np.inf) for name in validation.objective},
-                       error=f"{type(exc).__name__}: {exc}")
-        table.append(row)
+    with shared_context_fits():  # and every fit of the same context regression, one
+        for cand in cands:
+            table.append(_candidate_row(method, cand, fixed, fitted, generation_only, inner_train, inner_test, seed,
+                                        D_test, env, validation))
     best = choose(table, validation.objective)
     record = {"searched": True, "budget": budget, "inner_fold": list(fold), "n_inner_train": len(inner_train),
               "n_inner_test": len(inner_test), "objective": validation.describe(), "env": validation.env,
               "table": _finite_or_none(table), "chosen": cands[best]}
     return {**cands[best], **fixed}, record
+
+
+def _candidate_row(method, cand, fixed, fitted, generation_only, inner_train, inner_test, seed, D_test, env,
+                   validation) -> dict:
+    """One candidate's row of the search table: fitted (or, differing from an earlier one
+    only in generation parameters, a copy of its fit) and scored closed loop."""
+    row = {"params": cand}
+    params = {**cand, **fixed}
+    fit_key = repr(sorted((k, v) for k, v in params.items() if k not in generation_only))
+    try:
+        if fit_key in fitted:
+            model = copy.deepcopy(fitted[fit_key]).set_params(**params)
+            scores = validation_scores(model, None, inner_test, seed, D_test, env, validation.ground_truth,
+                                       validation.horizon_s)
+        else:
+            model = get_method(method, **params)
+            scores = validation_scores(model, inner_train, inner_test, seed, D_test, env, validation.ground_truth,
+                                       validation.horizon_s)
+            if generation_only:
+                fitted[fit_key] = model
+        row.update(scores)
+    except Exception as exc:  # a configuration that fails is scored last, not fatal
+        row.update({name: (-np.inf if name == "stopped" else np.inf) for name in validation.objective},
+                   error=f"{type(exc).__name__}: {exc}")
+    return row
