@@ -4,20 +4,41 @@ import os
 # (the harness reads OMP_NUM_THREADS), as the committed runs' jobs do
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import pickle
+
 import pytest
+from filelock import FileLock
 
 from pourbench.lab import simulate_lab, synthetic_dataset
 
 
-@pytest.fixture(scope="session")
-def default_dataset():
-    return synthetic_dataset(seed=0)
+def _made_once(tmp_path_factory, name, make):
+    """``make()``, computed by the first pytest-xdist worker that needs it and read back by
+    the others (a pickle under this session's shared temporary folder, written whole, then
+    renamed).  Without xdist each session computes it: the parent of a lone session's temp
+    folder outlives the session, and a lab drawn by older code must never stand in."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return make()
+    path = tmp_path_factory.getbasetemp().parent / f"{name}.pickle"
+    with FileLock(str(path) + ".lock"):
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        made = make()
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(made, protocol=pickle.HIGHEST_PROTOCOL))
+        tmp.rename(path)
+        return made
 
 
 @pytest.fixture(scope="session")
-def small_lab():
+def default_dataset(tmp_path_factory):
+    return _made_once(tmp_path_factory, "default_dataset", lambda: synthetic_dataset(seed=0))
+
+
+@pytest.fixture(scope="session")
+def small_lab(tmp_path_factory):
     """A small synthetic dataset with its raw streams (every combination once over 180)."""
-    return simulate_lab(n_trials=180, seed=3, keep_raw=True)
+    return _made_once(tmp_path_factory, "small_lab", lambda: simulate_lab(n_trials=180, seed=3, keep_raw=True))
 
 
 @pytest.fixture(scope="session")
@@ -26,9 +47,9 @@ def small_dataset(small_lab):
 
 
 @pytest.fixture(scope="session")
-def bench_dataset():
+def bench_dataset(tmp_path_factory):
     """360 trials for the harness and reliability tests (a few splits' worth of test trials)."""
-    return simulate_lab(n_trials=360, seed=8)[0]
+    return _made_once(tmp_path_factory, "bench_dataset", lambda: simulate_lab(n_trials=360, seed=8)[0])
 
 
 @pytest.fixture(scope="session")
