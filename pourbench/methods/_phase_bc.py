@@ -150,7 +150,7 @@ class PhaseBCPolicy(TrajectoryGenerator):
 
     name = "phase-bc"
     _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "tolerance",
-             "harness_defaults": {"progress": False}, "result_neutral_params": ("progress",)}
+             "cost": "heavy", "harness_defaults": {"progress": False}, "result_neutral_params": ("progress",)}
     _parameter_constraints = {
         "hidden": [Interval(int, 1, 1024)], "epochs": [Interval(int, 1, 10_000)],
         "batch_size": [Interval(int, 1, None)], "lr": [Interval(float, 0, 1, "right")],
