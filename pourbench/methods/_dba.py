@@ -4,11 +4,12 @@ Jain 2018, Algorithm 2), with the alignment compiled by numba and cached.
 
 Hand-written rather than tslearn's function, which gives the same barycenter bit for bit
 (tested): its alignment kernel is a numba closure, which numba cannot cache, so every new
-process compiles it again (11 s on an AMD Zen 5 core, 20 s on a Zen 1 core; a benchmark run's
-workers each pay it), and it converts every series in Python at every iteration.  Here the
-alignment (the squared-difference DTW recursion and its path) is one cached kernel; the
-update keeps tslearn's numpy operations (each series' warping matrix times the series, the
-valences, the diagonal solve) in tslearn's order, so the sums round the same way.
+process compiles it again (about 11 s on both this project's machines, an AMD Zen 1 and a
+Zen 5; a benchmark run's workers each pay it), and its Python around the kernel dominates
+after that (the cup split's 975 series, 10 iterations, on the Zen 1: 25.8 s, against 1.0 s
+here).  Here the alignment (the squared-difference DTW recursion and its path) is one cached
+kernel; the update keeps tslearn's numpy operations (each series' warping matrix times the
+series, the valences, the diagonal solve) in tslearn's order, so the sums round the same way.
 """
 
 from __future__ import annotations
