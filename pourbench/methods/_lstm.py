@@ -21,14 +21,15 @@ enter it.
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from ._base import Contexts, TrajectoryGenerator, check_is_fitted
+from .. import _libm as libm
 from ._learned_force import ForceModel, LearnedForceEnv
+from ._lstm_kernel import KernelNet
 from ._networks import SequenceScaling, plot_training_curves
 from ._final_rest import stop_labels
-from ._presets import (NETWORKS, PRESETS, RECIPE, VEL_TARGET_MSE, checkpoint_epochs, minibatch_recipe, network_seeds,
-                       preset_epochs, preset_schedule)
+from ._presets import (KERNELS, NETWORKS, PRESETS, RECIPE, VEL_TARGET_MSE, checkpoint_epochs, minibatch_recipe,
+                       network_seeds, preset_epochs, preset_schedule)
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options, Table
 
@@ -74,8 +75,9 @@ class LSTMGenerator(TrajectoryGenerator):
     """
 
     name = "lstm"
-    # no closed-loop checkpoint selection: the paper has none (lstm-robust keeps it)
-    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "tolerance",
+    # no closed-loop checkpoint selection: the paper has none (lstm-robust keeps it); on the CPU
+    # it trains and runs in the compiled kernel (._lstm_kernel), torch only drawing its initial weights
+    _tags = {"force_feedback": True, "stochastic": True, "requires_torch": True, "values_across_cpus": "exact",
              "cost": "heavy", "run_options": ("preset", "device"), "recipe": RECIPE,
              # a benchmark judges in its own environment (the physics, or one frc per split shared by
              # every method), so the method's own frc is not trained there; no bars inside workers
@@ -149,12 +151,18 @@ class LSTMGenerator(TrajectoryGenerator):
         confirm_loss = None if target is None else 0.99 * target / sc.omega_std ** 2  # float32 vs 64 margin
         schedule = preset_schedule(self.preset)
         (vel_batch, vel_lr), (stp_batch, stp_lr) = (minibatch_recipe(k, schedule) for k in ("vel", "stp"))
+        kernel = self.training_kernel()
         return [NetworkTask("vel", xa_vel.astype(np.float32), ya_vel, np.tile(L_vel, reps), "regression", 1,
                             epochs["vel"], seeds["vel"], checkpoints=ck["vel"], target_loss=target_loss,
-                            confirm_loss=confirm_loss, batch_trials=vel_batch, lr=vel_lr),
+                            confirm_loss=confirm_loss, batch_trials=vel_batch, lr=vel_lr, kernel=kernel),
                 NetworkTask("stp", xa_stp.astype(np.float32), np.tile(y_stp, (reps, 1)), np.tile(L_stp, reps),
                             "classification", 2, epochs["stp"], seeds["stp"], checkpoints=ck["stp"],
-                            batch_trials=stp_batch, lr=stp_lr)]
+                            batch_trials=stp_batch, lr=stp_lr, kernel=kernel)]
+
+    def training_kernel(self) -> str:
+        """How ``vel`` and ``stp`` train: the compiled kernel on the CPU (:mod:`._lstm_kernel`,
+        the same bits on every CPU), torch on CUDA."""
+        return KERNELS["cuda" if str(self.device).startswith("cuda") else "cpu"]
 
     def _fit_teacher_forced(self, train, seed, with_frc):
         """The paper's training: vel and stp on the demonstrations (and ``_augment``'s
@@ -195,15 +203,15 @@ class LSTMGenerator(TrajectoryGenerator):
     def _training_errors(self, x_vel, y_vel, L_vel, x_stp, y_stp, L_stp) -> dict:
         """Teacher-forced errors on the (clean) training trials, in the data's units."""
         sc = self.scaling_
-        with torch.no_grad():
-            vmask = np.arange(y_vel.shape[1])[None, :] < L_vel[:, None]
-            pred = self.vel_(torch.tensor(x_vel, dtype=torch.float32))[..., 0].numpy() * sc.omega_std
-            per = ((pred - y_vel * sc.omega_std) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
-            smask = np.arange(y_stp.shape[1])[None, :] < L_stp[:, None]
-            hit = self.stp_(torch.tensor(x_stp, dtype=torch.float32)).argmax(-1).numpy() == y_stp
-            # the trivial predictor a teacher-forced error must be read against: omega_t = omega_{t-1}
-            omega = y_vel * sc.omega_std
-            copy = ((omega[:, 1:] - omega[:, :-1]) ** 2 * vmask[:, 1:]).sum(1) / np.maximum(vmask[:, 1:].sum(1), 1)
+        vel, stp = KernelNet.from_seqnet(self.vel_), KernelNet.from_seqnet(self.stp_)
+        vmask = np.arange(y_vel.shape[1])[None, :] < L_vel[:, None]
+        pred = vel.forward(x_vel, L_vel)[..., 0] * sc.omega_std
+        per = ((pred - y_vel * sc.omega_std) ** 2 * vmask).sum(1) / np.maximum(vmask.sum(1), 1)
+        smask = np.arange(y_stp.shape[1])[None, :] < L_stp[:, None]
+        hit = stp.forward(x_stp, L_stp).argmax(-1) == y_stp
+        # the trivial predictor a teacher-forced error must be read against: omega_t = omega_{t-1}
+        omega = y_vel * sc.omega_std
+        copy = ((omega[:, 1:] - omega[:, :-1]) ** 2 * vmask[:, 1:]).sum(1) / np.maximum(vmask[:, 1:].sum(1), 1)
         return {"vel_mse": float(per.mean()), "copy_last_mse": float(copy.mean()),
                 "vel_epochs": len(self.logs_["vel"].loss), "stp_accuracy": float(hit[smask].mean())}
 
@@ -218,26 +226,26 @@ class LSTMGenerator(TrajectoryGenerator):
         return self
 
     # -- generation (Alg. 1/2) ------------------------------------------------------------
+    # generation runs the compiled kernel's step (the same bits on every CPU), whichever kernel trained
     def reset(self, contexts: Contexts) -> None:
         self._z = np.array(contexts.z, dtype=float, copy=True)
+        self._vel_kernel, self._stp_kernel = KernelNet.from_seqnet(self.vel_), KernelNet.from_seqnet(self.stp_)
         x1 = self._x(contexts.theta_1, contexts.f_1)
-        with torch.no_grad():
-            self._vel_state = self.vel_.initial_state(x1)
-            self._stp_state = self.stp_.initial_state(x1)
+        self._vel_state = self._vel_kernel.initial_state(x1)
+        self._stp_state = self._stp_kernel.initial_state(x1)
 
     def _x(self, theta, f):
         x = self.scaling_.inputs(np.asarray(theta, float)[:, None], np.asarray(f, float)[:, None], self._z)[:, 0]
-        return torch.tensor(x, dtype=torch.float32)
+        return x.astype(np.float32)
 
     def step(self, theta_t, f_t):
         x = self._x(theta_t, f_t)
-        with torch.no_grad():
-            w, self._vel_state = self.vel_.step(x, self._vel_state)
-            s, self._stp_state = self.stp_.step(x, self._stp_state)
-        omega = w[:, 0].double().numpy() * self.scaling_.omega_std
+        w = self._vel_kernel.step(x, *self._vel_state)
+        s = self._stp_kernel.step(x, *self._stp_state).astype(float)
+        omega = w[:, 0].astype(float) * self.scaling_.omega_std
         #: stp's probability of "stop" at the last step (for diagnostics)
-        self.stop_probability_ = torch.softmax(s, -1)[:, 1].double().numpy()
-        stop = s.argmax(-1).numpy() == 1
+        self.stop_probability_ = 1.0 / (1.0 + libm.exp(s[:, 0] - s[:, 1]))
+        stop = s.argmax(-1) == 1
         return omega, stop
 
     def force_env(self, z) -> LearnedForceEnv:

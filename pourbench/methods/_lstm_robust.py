@@ -111,7 +111,8 @@ class RobustLSTMGenerator(LSTMGenerator):
     """
 
     name = "lstm-robust"
-    _tags = {"checkpoint_selection": True}
+    # its DAgger rollouts run vel in torch, and its frc is torch's
+    _tags = {"checkpoint_selection": True, "values_across_cpus": "tolerance"}
     _parameter_constraints = {
         **LSTMGenerator._parameter_constraints, "strategy": [Options(STRATEGIES)],
         "iterations": [Interval(int, 0, 100)], "dagger_epochs": [Interval(int, 1, 100_000)],
@@ -187,10 +188,10 @@ class RobustLSTMGenerator(LSTMGenerator):
             target = label / sc.omega_std
             tasks = [NetworkTask("vel", np.concatenate([x_vel, xz]).astype(np.float32),
                                  np.concatenate([y_vel, target]), np.tile(L_vel, 2), "regression", 1,
-                                 self.dagger_epochs, 0, init=self.vel_),
+                                 self.dagger_epochs, 0, init=self.vel_, kernel=self.training_kernel()),
                      NetworkTask("stp", np.concatenate([x_stp, xl]).astype(np.float32),
                                  np.tile(y_stp, (2, 1)), np.tile(L_stp, 2), "classification", 2,
-                                 self.dagger_epochs, 0, init=self.stp_)]
+                                 self.dagger_epochs, 0, init=self.stp_, kernel=self.training_kernel())]
             (vel, log_v, _), (stp, log_s, _) = train_networks(tasks, self.hidden, schedule=schedule,
                                                                device=self.device, progress=self.progress,
                                                                desc=f"{self.name} dagger {it}")

@@ -32,12 +32,15 @@ MINIBATCH_TRIALS = 32  # the "minibatch" schedule's trials per step where a netw
 #: trains it) keeps the recipe its committed judges were trained with.
 MINIBATCH = {"vel": (16, 1e-2), "stp": (16, 1e-2), "frc": (MINIBATCH_TRIALS, LEARNING_RATES["minibatch"])}
 NETWORKS = ("vel", "stp", "frc")
+#: how vel and stp train, by device: the compiled kernel on the CPU (pourbench.methods._lstm_kernel),
+#: torch's nn.LSTM on CUDA; frc (the learned environment's judges) trains with torch everywhere
+KERNELS = {"cpu": "compiled", "cuda": "torch"}
 N_CHECKPOINTS = 4  # per network, evenly spaced over its epochs; the closed-loop validation picks one
 #: everything a preset's name stands for, JSON-able: the LSTM methods' ``recipe`` tag, so
 #: that a job key changes with the recipe (a record of another recipe is never reused)
 RECIPE = {"epochs": PRESETS, "schedules": SCHEDULES, "learning_rates": LEARNING_RATES,
           "vel_target_mse": VEL_TARGET_MSE, "minibatch": {k: list(v) for k, v in MINIBATCH.items()},
-          "checkpoints": N_CHECKPOINTS}
+          "checkpoints": N_CHECKPOINTS, "kernels": KERNELS}
 
 
 def preset_epochs(preset: str, epochs: dict | None = None) -> dict:

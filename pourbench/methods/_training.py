@@ -1,12 +1,15 @@
 """Training the paper's small LSTMs: one at a time, or many together in one recurrence.
 
-:func:`train_networks` trains a list of :class:`NetworkTask` with one of two kernels:
+:func:`train_networks` trains a list of :class:`NetworkTask` with one of three kernels:
 
+* a task's ``kernel="compiled"``: :mod:`._lstm_kernel` (numba, the CPU), one network after
+  another; the same bits on every CPU, and faster than ``nn.LSTM`` there (what ``lstm``'s
+  ``vel`` and ``stp`` train with on the CPU);
 * ``batched=False``: each network is a ``torch.nn.LSTM`` (its fused C++ loop) with
-  ``torch.optim.Adam``, one after another.  Fastest on a CPU: at hidden size 16 and ~1000
-  trials a step is already compute-bound there (``nn.LSTM``'s time grows linearly with the
-  hidden size from 16 up, measured in ``benchmarks/bench_training.py``), so stacking
-  networks has no overhead to amortise.
+  ``torch.optim.Adam``, one after another (``frc``, and ``lstm`` on CUDA).  On a CPU at
+  hidden size 16 and ~1000 trials a step is already compute-bound (``nn.LSTM``'s time
+  grows linearly with the hidden size from 16 up, ``benchmarks/bench_training.py``), so
+  stacking networks has no overhead to amortise.
 * ``batched=True`` (the default on CUDA): the networks of all tasks in one recurrence,
   described below.  On a GPU the per-step work of one small network is far too little to
   fill the device, and stacking K networks issues the same number of kernels for K times
@@ -59,6 +62,7 @@ import numpy as np
 import torch
 
 from ._networks import SeqNet, TrainingLog
+from ._lstm_kernel import KernelNet, KernelTrainer
 from ._stacked import MaskedAdam, stack_networks, stacked_forward, unstack_network
 from ._presets import LEARNING_RATES, MINIBATCH_TRIALS
 
@@ -86,6 +90,8 @@ class NetworkTask:
     # this network's own trials per Adam step and learning rate (None: the call's); one network at a time
     batch_trials: int | None = None
     lr: float | None = None
+    # "torch" (nn.LSTM and torch's Adam) or "compiled" (._lstm_kernel, on the CPU: the same bits on every CPU)
+    kernel: str = "torch"
 
 
 def length_buckets(lengths: np.ndarray, n_buckets: int) -> list[np.ndarray]:
@@ -132,6 +138,8 @@ def _check_tasks(tasks):
             raise ValueError(f"task {t.key!r}: every task must be over the same {n} trials of {T} steps")
         if t.kind not in ("regression", "classification"):
             raise ValueError(f"task {t.key!r}: unknown kind {t.kind!r}")
+        if t.kernel not in ("torch", "compiled"):
+            raise ValueError(f"task {t.key!r}: unknown kernel {t.kernel!r} (torch or compiled)")
     return n, T
 
 
@@ -170,7 +178,7 @@ def train_networks(tasks: list[NetworkTask], hidden: int = 16, lr: float | None 
     if batched is None:
         batched = str(device).startswith("cuda")
     if schedule == "minibatch" or any(t.target_loss is not None or t.lr is not None or t.batch_trials is not None
-                                      for t in tasks):
+                                      or t.kernel != "torch" for t in tasks):
         batched = False
     # by the trials' longest length over the tasks (vel's T_i - 1 and stp's T_i order them alike)
     longest = np.stack([np.asarray(t.lengths) for t in tasks]).max(0)
@@ -201,49 +209,105 @@ def _train_one_by_one(tasks, groups_of, hidden, lr, schedule, device, progress, 
     results = []
     for task in tasks:
         t0 = time.perf_counter()
-        groups = groups_of(task)
-        net = _init_net(task, hidden).to(device)
-        opt = torch.optim.Adam(net.parameters(), lr=task.lr if task.lr is not None else lr)
-        L = np.asarray(task.lengths)
+        engine_type = _CompiledEngine if task.kernel == "compiled" else _TorchEngine
+        engine = engine_type(_init_net(task, hidden), task, groups_of(task), schedule, device,
+                             task.lr if task.lr is not None else lr)
+        losses, snaps = [], {}
+        bar = tqdm(range(task.epochs), desc=f"{desc} {task.key}", disable=not progress, leave=False, mininterval=0.5)
+        for epoch in bar:
+            total = engine.epoch(_steps(schedule, epoch, engine.n_groups))
+            losses.append(total)
+            if epoch + 1 in task.checkpoints:
+                snaps[epoch + 1] = engine.snapshot()
+            bar.set_postfix(loss=f"{total:.4g}", refresh=False)
+            if task.target_loss is not None and total <= task.target_loss:
+                if task.confirm_loss is None or engine.loss_over_all() <= task.confirm_loss:
+                    break
+        results.append((engine.final(), TrainingLog(losses, time.perf_counter() - t0), snaps))
+    return results
+
+
+class _TorchEngine:
+    """One network's epochs with ``torch.nn.LSTM`` and ``torch.optim.Adam`` (each bucket
+    padded to its own longest trial)."""
+
+    def __init__(self, net, task, groups, schedule, device, lr):
+        self.net, self.task, self.schedule, self.hidden = net.to(device), task, schedule, net.lstm.hidden_size
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=lr)
+        L = self.lengths = np.asarray(task.lengths)
         x = torch.as_tensor(np.asarray(task.x), dtype=torch.float32)
         y = torch.as_tensor(np.asarray(task.y), dtype=torch.float32)
-        data = []
+        self.data = []
         for b in groups:
             Tb = min(max(int(L[b].max()), 1), x.shape[1])
             idx = torch.as_tensor(b)
             mask = (torch.arange(Tb)[None, :] < torch.as_tensor(L[b])[:, None]).float()
             scale = _loss_scale(task.kind, L) if schedule == "full" else _loss_scale(task.kind, L[b])
-            data.append((x[idx, :Tb].to(device), y[idx, :Tb].to(device), mask.to(device), scale))
-        losses, snaps = [], {}
-        bar = tqdm(range(task.epochs), desc=f"{desc} {task.key}", disable=not progress, leave=False, mininterval=0.5)
-        for epoch in bar:
-            total = 0.0
-            for step in _steps(schedule, epoch, len(data)):
-                opt.zero_grad()
-                for g in step:
-                    xb, yb, mb, scale = data[g]
-                    part = bucket_loss(net(xb), yb, mb, task.kind, scale)
-                    part.backward()
-                    total += float(part.detach()) / (len(data) if schedule != "full" else 1)
-                if schedule == "minibatch":
-                    torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
-                opt.step()
-            losses.append(total)
-            if epoch + 1 in task.checkpoints:
-                snaps[epoch + 1] = _copy_net(net, task, hidden)
-            bar.set_postfix(loss=f"{total:.4g}", refresh=False)
-            if task.target_loss is not None and total <= task.target_loss:
-                if task.confirm_loss is None or _loss_over_all(net, data, task, L) <= task.confirm_loss:
-                    break
-        results.append((net.cpu(), TrainingLog(losses, time.perf_counter() - t0), snaps))
-    return results
+            self.data.append((x[idx, :Tb].to(device), y[idx, :Tb].to(device), mask.to(device), scale))
+        self.n_groups = len(self.data)
+
+    def epoch(self, steps) -> float:
+        total = 0.0
+        for step in steps:
+            self.opt.zero_grad()
+            for g in step:
+                xb, yb, mb, scale = self.data[g]
+                part = bucket_loss(self.net(xb), yb, mb, self.task.kind, scale)
+                part.backward()
+                total += float(part.detach()) / (self.n_groups if self.schedule != "full" else 1)
+            if self.schedule == "minibatch":
+                torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)
+            self.opt.step()
+        return total
+
+    @torch.no_grad()
+    def loss_over_all(self) -> float:
+        """The task's loss of the network as it is, over every trial (the full batch's scale)."""
+        scale = _loss_scale(self.task.kind, self.lengths)
+        return float(sum(bucket_loss(self.net(xb), yb, mb, self.task.kind, scale) for xb, yb, mb, _ in self.data))
+
+    def snapshot(self):
+        return _copy_net(self.net, self.task, self.hidden)
+
+    def final(self):
+        return self.net.cpu()
 
 
-@torch.no_grad()
-def _loss_over_all(net, data, task, lengths) -> float:
-    """The task's loss of ``net`` as it is, over every trial (the full batch's scale)."""
-    scale = _loss_scale(task.kind, lengths)
-    return float(sum(bucket_loss(net(xb), yb, mb, task.kind, scale) for xb, yb, mb, _ in data))
+class _CompiledEngine:
+    """The same epochs with the compiled kernel (:mod:`._lstm_kernel`): the same buckets make
+    the same Adam steps with the same clipping; each trial runs only its own length."""
+
+    def __init__(self, net, task, groups, schedule, device, lr):
+        if str(device) != "cpu":
+            raise ValueError(f"task {task.key!r}: the compiled kernel runs on the CPU, not on {device!r}")
+        self.task, self.schedule, self.groups, self.n_groups = task, schedule, groups, len(groups)
+        self.kernel_net = KernelNet.from_seqnet(net)
+        self.trainer = KernelTrainer(self.kernel_net, lr, max_norm=1.0 if schedule == "minibatch" else None)
+        self.x = np.ascontiguousarray(task.x, np.float32)
+        self.y = np.ascontiguousarray(task.y, np.float32)
+        self.lengths = np.asarray(task.lengths, np.int64)
+        self.classification = task.kind == "classification"
+        self.scales = [_loss_scale(task.kind, self.lengths if schedule == "full" else self.lengths[b]) for b in groups]
+
+    def epoch(self, steps) -> float:
+        total = 0.0
+        for step in steps:
+            grad = None
+            for g in step:
+                part, grad = self.trainer.loss_and_gradient(self.x, self.y, self.lengths, self.groups[g],
+                                                            self.classification, self.scales[g], grad)
+                total += part / (self.n_groups if self.schedule != "full" else 1)
+            self.trainer.step(grad)
+        return total
+
+    def loss_over_all(self) -> float:
+        return self.kernel_net.loss(self.x, self.y, self.lengths, self.classification,
+                                    _loss_scale(self.task.kind, self.lengths))
+
+    def snapshot(self):
+        return self.kernel_net.to_seqnet()
+
+    final = snapshot
 
 
 def _copy_net(net, task, hidden):
