@@ -156,24 +156,23 @@ def main(argv=None):
     rows.append((f"W1 bootstrap ({n} trials, {N_BOOT} resamples)", f"{tb:.2f} s",
                  f"{traffic / 1e9:.1f} GB of traffic", traffic / rates["bandwidth"], tb))
 
-    # LSTM epoch: vel on the cup split's training trials (one epoch of the default preset)
+    # LSTM epoch: vel on the cup split's training trials (one epoch of the default preset), in
+    # the compiled kernel lstm trains with on the CPU and in torch's nn.LSTM (the kernel before it)
+    import dataclasses
+
     sc = SequenceScaling.from_dataset(train.recorded())
     vel = LSTMGenerator(epochs={"vel": 1, "stp": 1}).training_tasks(train.recorded(), 0, sc)[0]
-    vel.target_loss = None
-    te = best(lambda: train_networks([vel], schedule="minibatch", progress=False), 2)
+    vel = dataclasses.replace(vel, target_loss=None, checkpoints=())
     H, n_in = 16, vel.x.shape[2]
     trial_steps = float(vel.lengths.sum())
     flops = 3 * 2 * 4 * H * (n_in + H) * trial_steps
-    rows.append(("LSTM epoch (vel, cup split, 975 trials)", f"{te:.2f} s", f"{flops / 1e9:.2f} GFLOP of products",
-                 flops / rates["gemm"], te))
-    # the same epoch under 0.6.0's recipe (32 trials per step): fewer, larger steps per epoch,
-    # and 3x the epochs to the band (results/bench_lstm_recipe.md)
-    import dataclasses
-
-    old = dataclasses.replace(vel, batch_trials=32, lr=5e-3)
-    te_old = best(lambda: train_networks([old], schedule="minibatch", progress=False), 2)
-    rows.append(("LSTM epoch, 0.6.0's recipe (32 trials per step)", f"{te_old:.2f} s",
-                 f"{flops / 1e9:.2f} GFLOP of products", flops / rates["gemm"], te_old))
+    for kernel, label in (("compiled", "compiled kernel"), ("torch", "torch's nn.LSTM, same recipe")):
+        task = dataclasses.replace(vel, kernel=kernel)
+        train_networks([dataclasses.replace(task, epochs=1, x=task.x[:16], y=task.y[:16], lengths=task.lengths[:16])],
+                       schedule="minibatch", progress=False)  # compiled (or loaded) before it is timed
+        te = best(lambda t=task: train_networks([t], schedule="minibatch", progress=False), 2)
+        rows.append((f"LSTM epoch (vel, cup split, 975 trials; {label})", f"{te:.2f} s",
+                     f"{flops / 1e9:.2f} GFLOP of products", flops / rates["gemm"], te))
 
     # the report: summary.csv and report.md from the committed default run's 126 records
     from pourbench.eval import write_outputs
