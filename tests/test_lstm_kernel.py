@@ -171,10 +171,9 @@ def test_training_gives_the_same_bits_when_numba_compiles_for_another_cpu(tmp_pa
     """Compiled for this CPU's vector units and for a generic x86-64 (SSE2, no AVX, no FMA),
     the kernel trains to the same bits: its arithmetic does not depend on the vector width."""
     digests = []
-    for cpu, cache in (("", "native"), ("generic", "generic")):
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / cache)}
-        if cpu:
-            env["NUMBA_CPU_NAME"] = cpu
+    # this CPU's build from the package's own cache (the other tests fill it); the generic
+    # one compiled into a cache of its own
+    for env in (dict(os.environ), {**os.environ, "NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path)}):
         run = subprocess.run([sys.executable, "-c", _TRAIN_SCRIPT], env=env, capture_output=True, text=True,
                              timeout=600)
         assert run.returncode == 0, run.stderr

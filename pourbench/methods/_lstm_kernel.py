@@ -18,7 +18,7 @@ pour on every job (docs/protocol.md).  Here
 tests/test_lstm_kernel.py checks the forward pass and the gradients against torch's
 (within 1e-5), clipping and Adam against torch's over ten steps, and the same bits when
 numba compiles for a generic x86-64 (SSE2, no FMA) instead of this CPU.  On the cup split
-(975 trials, one thread, an AVX2 Zen 1) an epoch of ``vel`` costs 0.33 s against torch's
+(975 trials, one thread, an AVX2 AMD Zen 3) an epoch of ``vel`` costs 0.33 s against torch's
 0.44-0.48 s (``benchmarks/bench_lstm.py``).
 
 The network is ``SeqNet``'s: gates in ``nn.LSTM``'s order (i, f, g, o) with both of its
