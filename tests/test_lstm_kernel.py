@@ -1,6 +1,8 @@
 """The compiled 16-unit LSTM (``pourbench.methods._lstm_kernel``) against torch's, and its
 independence of the CPU's vector units."""
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -168,14 +170,15 @@ _TRAIN_SCRIPT = textwrap.dedent("""
 
 
 def test_training_gives_the_same_bits_when_numba_compiles_for_another_cpu(tmp_path):
-    """Compiled for this CPU's vector units and for a generic x86-64 (SSE2, no AVX, no FMA),
-    the kernel trains to the same bits: its arithmetic does not depend on the vector width."""
-    digests = []
-    # this CPU's build from the package's own cache (the other tests fill it); the generic
-    # one compiled into a cache of its own
-    for env in (dict(os.environ), {**os.environ, "NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path)}):
-        run = subprocess.run([sys.executable, "-c", _TRAIN_SCRIPT], env=env, capture_output=True, text=True,
+    """Compiled for this CPU's vector units (here) and for a generic x86-64 (SSE2, no AVX, no
+    FMA; in a process of its own, with a cache of its own), the kernel trains to the same
+    bits: its arithmetic does not depend on the vector width."""
+    here = io.StringIO()
+    with contextlib.redirect_stdout(here):
+        exec(_TRAIN_SCRIPT, {})
+    env = {**os.environ, "NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path)}
+    generic = subprocess.run([sys.executable, "-c", _TRAIN_SCRIPT], env=env, capture_output=True, text=True,
                              timeout=600)
-        assert run.returncode == 0, run.stderr
-        digests.append(run.stdout.strip())
-    assert digests[0] == digests[1]
+    assert generic.returncode == 0, generic.stderr
+    assert len(here.getvalue().strip()) == 64
+    assert generic.stdout.strip() == here.getvalue().strip()
