@@ -97,7 +97,8 @@ class KernelNet:
         n, T, _ = x.shape
         L = np.full(n, T, np.int64) if lengths is None else np.minimum(np.asarray(lengths, np.int64), T)
         out = np.zeros((n, T, self.n_out), np.float32)
-        _forward_all(x, L, out, *self.views)
+        h, c = self.initial_state(x[:, 0])
+        _run(x, L, h, c, out, *self.views[2:])
         return out
 
     def loss(self, x, y, lengths, classification: bool, scale: float) -> float:
@@ -118,7 +119,7 @@ class KernelNet:
         """One step of a batch: x_t (n, n_in) -> (n, n_out); ``h`` and ``c`` are updated in place."""
         x_t = _inputs(x_t, 2, self.n_in)
         out = np.empty((x_t.shape[0], self.n_out), np.float32)
-        _step_all(x_t, h, c, out, *self.views)
+        _run(x_t[:, None, :], np.ones(x_t.shape[0], np.int64), h, c, out[:, None, :], *self.views[2:])
         return out
 
 
@@ -190,23 +191,11 @@ def _initial_state(x1, h, c, w_init, b_init):
 
 
 @numba.njit(**_JIT)
-def _step_all(x_t, h, c, out, w_init, b_init, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
-    H = b_init.size
-    a = np.empty(4 * H, np.float32)
-    gates = np.empty(4 * H, np.float32)
-    tc = np.empty(H, np.float32)
-    hp = np.empty(H, np.float32)
-    cp = np.empty(H, np.float32)
-    for i in range(x_t.shape[0]):
-        hp[:] = h[i]
-        cp[:] = c[i]
-        _cell(x_t[i], hp, cp, a, gates, c[i], tc, h[i], w_ih, b_ih, w_hh, b_hh)
-        _output(h[i], out[i], w_out, b_out)
-
-
-@numba.njit(**_JIT)
-def _forward_all(x, L, out, w_init, b_init, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
-    H = b_init.size
+def _run(x, L, h_state, c_state, out, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
+    """Each trial ``i`` from its state ``(h_state[i], c_state[i])`` for ``L[i]`` steps of ``x[i]``,
+    its outputs into ``out[i]`` and its last state back into the state arrays (one function
+    for whole sequences and for generation's single steps: one compilation, the same bits)."""
+    H = b_ih.size // 4
     a = np.empty(4 * H, np.float32)
     gates = np.empty(4 * H, np.float32)
     tc = np.empty(H, np.float32)
@@ -215,11 +204,14 @@ def _forward_all(x, L, out, w_init, b_init, w_ih, b_ih, w_hh, b_hh, w_out, b_out
     for i in range(x.shape[0]):
         if L[i] <= 0:
             continue
-        _init_one(x[i, 0], c[0], h[0], w_init, b_init)
+        h[0] = h_state[i]
+        c[0] = c_state[i]
         for t in range(L[i]):
             p, q = t % 2, (t + 1) % 2
             _cell(x[i, t], h[p], c[p], a, gates, c[q], tc, h[q], w_ih, b_ih, w_hh, b_hh)
             _output(h[q], out[i, t], w_out, b_out)
+        h_state[i] = h[L[i] % 2]
+        c_state[i] = c[L[i] % 2]
 
 
 @numba.njit(**_JIT)
