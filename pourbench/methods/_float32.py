@@ -2,11 +2,12 @@
 (the compiled LSTM, :mod:`._lstm_kernel`).
 
 Why not libm's ``expf`` and ``tanhf``: a call per element, which no loop can vectorise; in
-the LSTM's forward pass they were 40 % of the time (five per unit and step).  These are
-``+ - * /``, ``floor``, ``min``/``max`` and a bit cast: compiled without fast-math, no sum is
-reassociated and no product fused, so they give the same bits at every vector width and on
-every CPU.  Their accuracy against the exact values (tests/test_lstm_kernel.py, float32
-inputs): ``exp32`` within 1.2 ulp over [-87, 88], ``tanh32`` 1.5 ulp, ``sigmoid32`` 2.5 ulp.
+the LSTM's forward pass they were about half of the time (five per unit and step: 0.11 of
+0.235 s an epoch of the cup split; 0.03 s now).  These are ``+ - * /``, ``floor``,
+``min``/``max`` and a bit cast: compiled without fast-math, no sum is reassociated and no
+product fused, so they give the same bits at every vector width and on every CPU.  Their
+accuracy against the exact values (tests/test_lstm_kernel.py, float32 inputs): ``exp32``
+within 1.2 ulp over [-87, 88], ``tanh32`` 1.5 ulp, ``sigmoid32`` 2.5 ulp.
 """
 
 from __future__ import annotations

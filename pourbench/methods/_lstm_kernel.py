@@ -19,7 +19,8 @@ tests/test_lstm_kernel.py checks the forward pass and the gradients against torc
 (within 1e-5), clipping and Adam against torch's over ten steps, and the same bits when
 numba compiles for a generic x86-64 (SSE2, no FMA) instead of this CPU.  On the cup split
 (975 trials, one thread, an AVX2 AMD Zen 3) an epoch of ``vel`` costs 0.33 s against torch's
-0.44-0.48 s (``benchmarks/bench_lstm.py``).
+0.44-0.48 s (``make bench``'s table, ``results/bench_hot_paths.md``: 0.34 s, 6.2x its flops
+bound, against 0.44 s, 8.0x, in the same run).
 
 The network is ``SeqNet``'s: gates in ``nn.LSTM``'s order (i, f, g, o) with both of its
 biases, the initial state ``c_0 = W_init x_1 + b_init``, ``h_0 = tanh(c_0)``, a linear
