@@ -18,7 +18,9 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+#: how every kernel that must give the same bits on every CPU is compiled (fast-math off: no
+#: sum reassociated, no product fused); :mod:`._lstm_kernel` uses it too
+JIT_OPTIONS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
 @intrinsic
@@ -33,7 +35,7 @@ def _float32_from_bits(typingctx, bits):
     return types.float32(types.int32), codegen
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def exp32(x):
     """``exp`` of a float32: ``2^n e^r`` with ``n = round(x / ln 2)``, ``r = x - n ln 2`` in two
     parts (Cody and Waite; ``n ln2_hi`` is exact), ``e^r`` by its Taylor polynomial of degree 7
@@ -58,13 +60,13 @@ def exp32(x):
     return p * _float32_from_bits(np.int32((np.int32(fn) + np.int32(127)) << np.int32(23)))
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def sigmoid32(a):
     """The logistic function of a float32, ``1 / (1 + exp(-a))`` with :func:`exp32`."""
     return np.float32(1.0) / (np.float32(1.0) + exp32(-a))
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def tanh32(a):
     """``tanh`` of a float32: ``sign(a) (1 - 2 / (exp(2|a|) + 1))`` with :func:`exp32`, and below
     |a| = 0.55 its odd Taylor polynomial of degree 17 (truncation below 1e-7 relative), where

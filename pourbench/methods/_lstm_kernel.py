@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from .._libm import check_no_svml
-from ._float32 import sigmoid32, tanh32
+from ._float32 import JIT_OPTIONS, sigmoid32, tanh32
 
 #: the parameters in the flat vector's order: name, kernel shape from (n_in, hidden, n_out),
 #: and the SeqNet state-dict entry it is (transposed where the kernel multiplies ``x @ W``)
@@ -132,10 +132,8 @@ def _inputs(x, ndim, n_in):
 
 
 # -- the compiled core ------------------------------------------------------------------------
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
-
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _init_one(x0, c, h, w_init, b_init):
     H = b_init.size
     for j in range(H):
@@ -148,7 +146,7 @@ def _init_one(x0, c, h, w_init, b_init):
         h[j] = tanh32(c[j])
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _cell(x_t, h_prev, c_prev, a, gates, c, tc, h, w_ih, b_ih, w_hh, b_hh):
     """One LSTM step: pre-activations ``a`` (4H), activations ``gates`` (i, f, g, o), the new
     cell ``c``, its ``tanh`` and the new ``h``."""
@@ -175,7 +173,7 @@ def _cell(x_t, h_prev, c_prev, a, gates, c, tc, h, w_ih, b_ih, w_hh, b_hh):
         h[j] = gates[3 * H + j] * tc[j]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _output(h, out, w_out, b_out):
     for o in range(b_out.size):
         out[o] = b_out[o]
@@ -185,13 +183,13 @@ def _output(h, out, w_out, b_out):
             out[o] += hk * w_out[k, o]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _initial_state(x1, h, c, w_init, b_init):
     for i in range(x1.shape[0]):
         _init_one(x1[i], c[i], h[i], w_init, b_init)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _run(x, L, h_state, c_state, out, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
     """Each trial ``i`` from its state ``(h_state[i], c_state[i])`` for ``L[i]`` steps of ``x[i]``,
     its outputs into ``out[i]`` and its last state back into the state arrays (one function
@@ -215,7 +213,7 @@ def _run(x, L, h_state, c_state, out, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
         c_state[i] = c[L[i] % 2]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _trial_loss(out, y, L, classification, scale, dout):
     """A trial's loss over its ``L`` steps and its gradient ``dout`` w.r.t. the outputs."""
     loss = 0.0
@@ -237,7 +235,7 @@ def _trial_loss(out, y, L, classification, scale, dout):
     return loss / L / scale
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _loss_only(out, y, L, classification, scale):
     dout = np.empty((out.shape[1], out.shape[2]), np.float32)
     total = 0.0
@@ -247,7 +245,7 @@ def _loss_only(out, y, L, classification, scale):
     return total
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _loss_and_gradients(x, y, L, idx, classification, scale, grad, part,
                         w_init, b_init, w_ih, b_ih, w_hh, b_hh, w_out, b_out,
                         g_w_init, g_b_init, g_w_ih, g_b_ih, g_w_hh, g_b_hh, g_w_out, g_b_out):
@@ -329,7 +327,7 @@ def _loss_and_gradients(x, y, L, idx, classification, scale, grad, part,
     return total
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _clip_and_adam(theta, grad, m, v, step, lr, beta1, beta2, eps, max_norm):
     """Clip ``grad`` (float64) to ``max_norm`` (``torch.nn.utils.clip_grad_norm_``'s rule; no
     clip when ``max_norm`` <= 0), then one Adam step on ``theta`` (torch's update, float32)."""

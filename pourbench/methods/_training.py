@@ -131,6 +131,18 @@ def _loss_scale(kind: str, lengths: np.ndarray) -> float:
     return float(lengths.size) if kind == "regression" else float(np.maximum(lengths, 0).sum()) or 1.0
 
 
+def _bucket_scale(kind: str, lengths: np.ndarray, bucket: np.ndarray, schedule: str) -> float:
+    """What a bucket's loss is divided by: the full batch's scale under ``"full"`` (its buckets
+    add up to the full batch's loss), else the bucket's own."""
+    return _loss_scale(kind, lengths if schedule == "full" else lengths[bucket])
+
+
+def _epoch_divisor(schedule: str, n_groups: int) -> int:
+    """What a step's loss is divided by in the epoch's loss: the number of buckets (the epoch's
+    loss is the mean over its steps, one per bucket), or 1 for the full batch."""
+    return 1 if schedule == "full" else n_groups
+
+
 def _check_tasks(tasks):
     n, T = np.shape(tasks[0].x)[:2]
     for t in tasks:
@@ -242,8 +254,8 @@ class _TorchEngine:
             Tb = min(max(int(L[b].max()), 1), x.shape[1])
             idx = torch.as_tensor(b)
             mask = (torch.arange(Tb)[None, :] < torch.as_tensor(L[b])[:, None]).float()
-            scale = _loss_scale(task.kind, L) if schedule == "full" else _loss_scale(task.kind, L[b])
-            self.data.append((x[idx, :Tb].to(device), y[idx, :Tb].to(device), mask.to(device), scale))
+            self.data.append((x[idx, :Tb].to(device), y[idx, :Tb].to(device), mask.to(device),
+                              _bucket_scale(task.kind, L, b, schedule)))
         self.n_groups = len(self.data)
 
     def epoch(self, steps) -> float:
@@ -254,7 +266,7 @@ class _TorchEngine:
                 xb, yb, mb, scale = self.data[g]
                 part = bucket_loss(self.net(xb), yb, mb, self.task.kind, scale)
                 part.backward()
-                total += float(part.detach()) / (self.n_groups if self.schedule != "full" else 1)
+                total += float(part.detach()) / _epoch_divisor(self.schedule, self.n_groups)
             if self.schedule == "minibatch":
                 torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)
             self.opt.step()
@@ -287,7 +299,7 @@ class _CompiledEngine:
         self.y = np.ascontiguousarray(task.y, np.float32)
         self.lengths = np.asarray(task.lengths, np.int64)
         self.classification = task.kind == "classification"
-        self.scales = [_loss_scale(task.kind, self.lengths if schedule == "full" else self.lengths[b]) for b in groups]
+        self.scales = [_bucket_scale(task.kind, self.lengths, b, schedule) for b in groups]
 
     def epoch(self, steps) -> float:
         total = 0.0
@@ -296,7 +308,7 @@ class _CompiledEngine:
             for g in step:
                 part, grad = self.trainer.loss_and_gradient(self.x, self.y, self.lengths, self.groups[g],
                                                             self.classification, self.scales[g], grad)
-                total += part / (self.n_groups if self.schedule != "full" else 1)
+                total += part / _epoch_divisor(self.schedule, self.n_groups)
             self.trainer.step(grad)
         return total
 
@@ -329,8 +341,7 @@ def _train_batched(tasks, groups, hidden, lr, schedule, device, progress, desc):
     Y = torch.tensor(np.stack([np.asarray(t.y, dtype=np.float32) for t in tasks]))
     Lk = np.stack([np.asarray(t.lengths) for t in tasks])
     kinds = [t.kind for t in tasks]
-    scales = [[(_loss_scale(t.kind, Lk[k]) if schedule == "full" else _loss_scale(t.kind, Lk[k, b]))
-               for b in groups] for k, t in enumerate(tasks)]
+    scales = [[_bucket_scale(t.kind, Lk[k], b, schedule) for b in groups] for k, t in enumerate(tasks)]
     epochs = np.array([t.epochs for t in tasks])
     opt = MaskedAdam(P, K, lr=lr)
     losses = [[] for _ in tasks]
