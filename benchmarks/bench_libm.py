@@ -23,7 +23,7 @@ def main():
     rng = np.random.default_rng(0)
     print(f"numpy's AVX-512 kernels: {'on' if numpy_avx512_active() else 'off'}")
     print(f"{'function':8s} {'points':>9s} {'libm':>10s} {'numpy':>10s} {'libm/numpy':>10s}")
-    for name in libm.UFUNCS:
+    for name in libm.FUNCTIONS:
         ours, theirs = getattr(libm, name), getattr(np, name)
         for n in (1, 100, 10_000, 1_000_000):
             lo, hi = (-0.99, 0.99) if name in ("arcsin", "arccos") else (0.01, 5.0)

@@ -29,7 +29,7 @@ PACKAGE = ROOT / "pourbench"
 
 # numpy's functions with SIMD kernels whose results can depend on the CPU (SVML on
 # AVX-512): every one pourbench might call, mapped or not by _libm
-CPU_DEPENDENT = set(_libm.UFUNCS) | {"exp2", "cbrt", "arcsinh", "arccosh", "arctanh", "float_power", "logaddexp",
+CPU_DEPENDENT = set(_libm.FUNCTIONS) | {"exp2", "cbrt", "arcsinh", "arccosh", "arctanh", "float_power", "logaddexp",
                                      "logaddexp2", "emath", "sinc"}
 # third-party helpers that call numpy's exp/log inside
 INDIRECT = {"logsumexp", "softmax", "log_softmax", "expit", "rbf_kernel"}
@@ -98,7 +98,7 @@ def _c_library():
 C_NAMES = {"arcsin": "asin", "arccos": "acos", "arctan": "atan", "arctan2": "atan2", "power": "pow"}
 
 
-@pytest.mark.parametrize("name", _libm.UFUNCS)
+@pytest.mark.parametrize("name", _libm.FUNCTIONS)
 def test_libm_is_the_c_library_bit_for_bit(name):
     lib = _c_library()
     fn = getattr(lib, C_NAMES.get(name, name))
@@ -114,8 +114,14 @@ def test_libm_is_the_c_library_bit_for_bit(name):
     ref = np.array([fn(*map(float, a)) for a in zip(*args)])
     assert ours.dtype == np.float64
     np.testing.assert_array_equal(ours, ref)
-    # float32 stays float32 (libm's float function), scalars come back as numpy scalars
-    assert getattr(_libm, name)(*[a[:4].astype(np.float32) for a in args]).dtype == np.float32
+    # float32 stays float32 and is libm's float function (expf, ...), bit for bit
+    fn32 = getattr(lib, C_NAMES.get(name, name) + "f")
+    fn32.restype, fn32.argtypes = ctypes.c_float, [ctypes.c_float] * nargs
+    args32 = [a[:500].astype(np.float32) for a in args]
+    ours32 = getattr(_libm, name)(*args32)
+    assert ours32.dtype == np.float32
+    np.testing.assert_array_equal(ours32, np.array([fn32(*map(float, a)) for a in zip(*args32)], np.float32))
+    # scalars come back as numpy scalars
     assert isinstance(getattr(_libm, name)(*[float(a[0]) for a in args]), np.float64)
 
 
@@ -124,6 +130,18 @@ def test_libm_broadcasts_and_writes_into_out_like_numpy():
     out = np.empty_like(x)
     assert _libm.power(x, np.array([0.5, 1.5, 2.0, 3.0]), out=out) is out
     np.testing.assert_allclose(out, np.power(x, [0.5, 1.5, 2.0, 3.0]), rtol=1e-15)
+    inplace = x.copy()
+    assert _libm.exp(inplace, out=inplace) is inplace and np.array_equal(inplace, _libm.exp(x))
+    np.testing.assert_array_equal(_libm.sin(x.T), _libm.sin(x).T)  # a strided view
+    # the result's type is numpy's: a Python number is weak, float32 meets float64 in float64
+    f32, f64 = np.float32(0.5), np.float64(0.5)
+    for args in ([x.astype(np.float32), 2.0], [2.0, x.astype(np.float32)], [x.astype(np.float32), x],
+                 [f32, f32], [f32, 2], [f64, 2], [2.0, 3], [x.astype(np.int64), 2.0]):
+        ours, theirs = _libm.power(*args), np.power(*args)
+        assert type(ours) is type(theirs) and np.asarray(ours).dtype == np.asarray(theirs).dtype, args
+    for arg in (f32, np.float32([1.0, 2.0]), 1.0, 1, np.array(0.5), x[0]):
+        ours, theirs = _libm.exp(arg), np.exp(arg)
+        assert type(ours) is type(theirs) and np.asarray(ours).dtype == np.asarray(theirs).dtype, arg
     np.testing.assert_allclose(_libm.logsumexp(np.log(x), axis=1), np.log(x.sum(1)), rtol=1e-14)
     assert _libm.logsumexp(np.full(3, -np.inf)) == -np.inf
     assert math.isclose(_libm.logsumexp([1000.0, 1000.0]), 1000.0 + math.log(2.0))
