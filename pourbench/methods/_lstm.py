@@ -91,7 +91,10 @@ class LSTMGenerator(TrajectoryGenerator):
 
     @classmethod
     def get_test_params(cls):
-        return [{"preset": "smoke", "train_frc": False, "progress": False}]
+        # the checks ask for behaviour (determinism, save/load, a stop that fires), not skill
+        # (test_lstm_learns_to_pour_and_stop asks for that): 100/50 epochs stop 5 of the 6
+        # check rollouts, the smoke preset's 150/80 only 2 (the kernel's bits: every CPU)
+        return [{"preset": "smoke", "epochs": {"vel": 100, "stp": 50}, "train_frc": False, "progress": False}]
 
     def __init__(self, preset: str = "default", epochs: dict | None = None, hidden: int = 16,
                  stop_window: int = 6, train_frc: bool = True, max_trials: int | None = None, device: str = "cpu",

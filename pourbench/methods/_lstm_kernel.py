@@ -203,14 +203,17 @@ def _run(x, L, h_state, c_state, out, w_ih, b_ih, w_hh, b_hh, w_out, b_out):
     for i in range(x.shape[0]):
         if L[i] <= 0:
             continue
-        h[0] = h_state[i]
-        c[0] = c_state[i]
+        for j in range(H):  # element by element: see _loss_and_gradients
+            h[0, j] = h_state[i, j]
+            c[0, j] = c_state[i, j]
         for t in range(L[i]):
             p, q = t % 2, (t + 1) % 2
             _cell(x[i, t], h[p], c[p], a, gates, c[q], tc, h[q], w_ih, b_ih, w_hh, b_hh)
             _output(h[q], out[i, t], w_out, b_out)
-        h_state[i] = h[L[i] % 2]
-        c_state[i] = c[L[i] % 2]
+        last = L[i] % 2
+        for j in range(H):
+            h_state[i, j] = h[last, j]
+            c_state[i, j] = c[last, j]
 
 
 @numba.njit(**JIT_OPTIONS)
@@ -322,8 +325,13 @@ def _loss_and_gradients(x, y, L, idx, classification, scale, grad, part,
             g_b_init[j] += dc0
             for k in range(xi.shape[1]):
                 g_w_init[k, j] += xi[0, k] * dc0
-        g_b_hh[:] = g_b_ih  # both biases enter every gate alike
-        grad += part
+        # element by element, not ``g_b_hh[:] = g_b_ih`` and ``grad += part``: numba compiles
+        # a whole-array assignment's shape-mismatch error (its message's string formatting),
+        # 2 of this function's 6 s of compilation
+        for j in range(G):
+            g_b_hh[j] = g_b_ih[j]  # both biases enter every gate alike
+        for k in range(grad.size):
+            grad[k] += part[k]
     return total
 
 
