@@ -77,3 +77,12 @@ def _single_torch_thread():
 
     torch.set_num_threads(1)
 
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _numba_kernels_compiled_once(tmp_path_factory, _single_torch_thread):
+    """On a fresh clone, the two workers compile numba's kernels half each (tests/_compiled_once.py)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        from tests._compiled_once import compile_once
+
+        compile_once(tmp_path_factory.getbasetemp().parent)
