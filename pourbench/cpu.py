@@ -1,6 +1,6 @@
 """What makes pourbench's numbers the same on every CPU (docs/lab.md, "Reproducibility across CPUs").
 
-* :data:`libm`: the C library's transcendental functions as numpy ufuncs (``libm.exp``,
+* :data:`libm`: the C library's transcendental functions, called like numpy's (``libm.exp``,
   ``libm.arccos``, ``libm.power``, ...), which pourbench's own code calls instead of numpy's
   (whose AVX-512 kernels round other bits);
 * :func:`pin_cpu_paths` (run when pourbench is imported): the environment that pins numpy,

@@ -31,7 +31,7 @@ def _physics():
     from pourbench.methods import get_method, rollout
     from pourbench.sim import PhysicsEnv
 
-    ds = _LAB["data"] if "data" in _LAB else _lab() or _LAB["data"]
+    ds = _LAB["data"]  # _lab ran before, in this process
     mean = get_method("mean").fit(ds.recorded(), seed=0)  # its barycenter: the DBA kernel too
     rollout(mean, PhysicsEnv(ds, noise=False), ds.context, ds.theta[:, 0], t_max=40)
 
@@ -87,14 +87,16 @@ def _mixture():
     fit_gaussian_mixture(np.random.default_rng(0).normal(size=(60, 3)), 2, random_state=0)
 
 
-# the lab's kernels first (the physics workload runs on its trials), the others on none
-WORKLOADS = [_lab, _physics, _lstm, _dtw_and_bootstrap, _mixture]
+# the physics workload runs on the lab's trials: in both orders the lab comes first
+ON_THE_LAB = [_lab, _physics]
+ON_NOTHING = [_lstm, _dtw_and_bootstrap, _mixture]
 
 
 def compile_once(lock_dir) -> None:
     """Run every workload, this worker from one end of the list and the other from the other."""
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    order = WORKLOADS if int(worker.removeprefix("gw") or 0) % 2 == 0 else WORKLOADS[::-1]
+    even = int(worker.removeprefix("gw") or 0) % 2 == 0
+    order = ON_THE_LAB + ON_NOTHING if even else ON_NOTHING[::-1] + ON_THE_LAB
     for workload in order:
         with FileLock(str(lock_dir / f"numba-{workload.__name__.strip('_')}.lock")):
             workload()
