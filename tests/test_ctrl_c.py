@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from pourbench.cli import main
 from pourbench.eval import read_job
 from tests.fakes import SPLITS3
 
@@ -40,13 +41,12 @@ def test_ctrl_c_is_one_line_exit_130_and_a_rerun_gives_the_uninterrupted_results
     assert lines[0].startswith("pourbench: interrupted: ") and "run again to resume" in lines[0]
     for p in (out / "jobs").glob("*"):
         read_job(p)  # every file left is a complete result
-    assert subprocess.run(cmd).returncode == 0
+    assert main(cmd[3:]) == 0  # the rerun in this process: see test_interrupts.py
     assert (out / "summary.csv").read_text() == (reference_run / "summary.csv").read_text()
 
 
 def test_ctrl_c_while_the_report_is_written_keeps_every_record(bench_data, reference_run, tmp_path, monkeypatch,
                                                               capsys):
-    from pourbench.cli import main
     from pourbench.eval import write_outputs
 
     def interrupted(out_dir, paths, verdict=None):

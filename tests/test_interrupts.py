@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from pourbench.cli import main
 from pourbench.eval import read_job
 from tests.fakes import SPLITS3
 
@@ -35,7 +36,9 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert n_jobs() < 6
-    assert subprocess.run(cmd).returncode == 0
+    # the rerun in this process (the killed run had to be a process of its own; its rerun is
+    # the same command, main's exit code, without a second interpreter's imports)
+    assert main(cmd[3:]) == 0
     jobs = sorted(p.name for p in (out / "jobs").iterdir())
     assert jobs == sorted(p.name for p in (reference_run / "jobs").iterdir()) and len(jobs) == 6
     for p in (out / "jobs").iterdir():
