@@ -156,10 +156,11 @@ class _Unary:
     """numpy's ``name`` computed by the C library (see the module's docstring)."""
 
     nin = 1
+    _names = _UNARY  # the loop's codes
 
     def __init__(self, name: str):
         self.__name__ = self.__qualname__ = name
-        self._code = _UNARY.index(name)
+        self._code = self._names.index(name)
 
     def __call__(self, x, out=None):
         if not _svml_checked:
@@ -179,10 +180,7 @@ class _Unary:
 
 class _Binary(_Unary):
     nin = 2
-
-    def __init__(self, name: str):
-        self.__name__ = self.__qualname__ = name
-        self._code = _BINARY.index(name)
+    _names = _BINARY
 
     def __call__(self, x, y, out=None):
         if not _svml_checked:
