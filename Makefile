@@ -58,7 +58,7 @@ torch-free:
 	benchmarks/torch_free.sh
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # the committed figures, from the committed default run's job files
 figures: $(STAMP)

@@ -12,6 +12,25 @@ from filelock import FileLock
 from pourbench.lab import simulate_lab, synthetic_dataset
 
 
+#: the test files, longest first (seconds of one worker, measured on the 2-core machine: they
+#: start processes, train networks or draw a whole lab); the files not named, each a second or
+#: less, come after them.  ``make test`` passes ``--no-loadscope-reorder`` so that pytest-xdist
+#: hands the files out in this order, the short ones last; by default it orders them by their
+#: number of tests, and a file of four 5-second tests came last and ran alone on one core.
+LONGEST_FIRST = ("test_harness.py", "test_conformance.py", "test_reliability.py", "test_cli.py", "test_lab.py",
+                 "test_card.py", "test_interrupts.py", "test_methods_interface.py", "test_ctrl_c.py",
+                 "test_recordings.py", "test_plugin_path.py", "test_lstm_kernel.py", "test_baselines.py",
+                 "test_reference.py", "test_tuning.py", "test_training.py", "test_data_validation.py",
+                 "test_phase_bc.py", "test_stats.py", "test_dmp_reference.py", "test_house.py", "test_manifest.py",
+                 "test_architecture.py", "test_cpu_independence.py", "test_committed_results.py", "test_io.py",
+                 "test_kernels.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's own order is kept
+
+
 def _made_once(tmp_path_factory, name, make):
     """``make()``, computed by the first pytest-xdist worker that needs it and read back by
     the others (a pickle under this session's shared temporary folder, written whole, then

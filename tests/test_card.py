@@ -11,7 +11,7 @@ import pytest
 from pourbench.data import PourDataset
 from pourbench.eval import card_stats, format_card, plot_card
 from pourbench.eval.card._card import (combination_codes, cross_validated_r2, dtw_structure, first_half_force,
-                                       realism_stats)
+                                       realism_stats, volume_stats)
 
 CUPS, CONTAINERS, MATERIALS = ("cup1", "cup2", "cup3", "cup4"), ("ctn1", "ctn2", "ctn3"), ("water", "beans")
 COMBINATIONS = list(itertools.product(CUPS, CONTAINERS, MATERIALS))  # 24
@@ -197,6 +197,7 @@ def test_spill_and_ratio_match_numpy(small_lab_card):
     np.testing.assert_allclose([got["q05"], got["q25"], got["median"], got["q75"], got["q95"]], q)
     assert got["within_10pct"] == pytest.approx(np.mean(np.abs(ratio - 1) <= 0.1))
     assert got["n"] == len(ds)
+    assert (r["spill_fraction"], r["ratio"]) == volume_stats(ds)[:2]  # the card's volume items are volume_stats'
 
 
 def test_spill_counts_any_material_outside_the_container(known_answers):
@@ -208,10 +209,11 @@ def test_spill_counts_any_material_outside_the_container(known_answers):
     target[0] = 0.0  # no target: left out of the ratio, not divided by
     meta = ds.meta.assign(v_spilled_ml=spilled, v_target_ml=target)
     other = PourDataset(ds.theta, ds.force, ds.lengths, ds.context, meta)
-    r = realism_stats(other)
-    assert r["spill_fraction"] == pytest.approx(3 / len(ds))
-    assert r["ratio"]["n"] == len(ds) - 1
-    assert r["ratio"]["median"] == pytest.approx(np.median(meta.v_poured_ml[1:] / 50.0))
+    # realism_stats' volume items (its R^2 and DTW parts, seconds of work, do not read them)
+    spill_fraction, ratio, _ = volume_stats(other)
+    assert spill_fraction == pytest.approx(3 / len(ds))
+    assert ratio["n"] == len(ds) - 1
+    assert ratio["median"] == pytest.approx(np.median(meta.v_poured_ml[1:] / 50.0))
 
 
 def test_real_data_without_volumes_says_na(copies_and_noise, tmp_path):

@@ -189,7 +189,7 @@ def _compute_realism(ds: PourDataset, seed: int) -> tuple[dict, dict]:
             r2[target][name] = score
             oof[target, name] = pred
     dtw_summary, dtw_arrays = dtw_structure(ds, groups, seed)
-    spill, ratio_summary, ratio = _volume_stats(ds)
+    spill, ratio_summary, ratio = volume_stats(ds)
     summary = {"r2": r2, "n_groups": n_groups, "n_folds": min(N_FOLDS, n_groups) if n_groups >= 2 else 0,
                "dtw": dtw_summary, "spill_fraction": spill, "ratio": ratio_summary}
     details = {"peak_observed": peak, "peak_oof_from_z": oof["peak_deg", "z"],
@@ -339,7 +339,10 @@ def _nearest_z_other_combination(context, groups) -> np.ndarray:
     return np.where(np.isfinite(dist[np.arange(len(z)), nearest]), nearest, -1)
 
 
-def _volume_stats(ds: PourDataset) -> tuple[float | None, dict | None, np.ndarray | None]:
+def volume_stats(ds: PourDataset) -> tuple[float | None, dict | None, np.ndarray | None]:
+    """The volume items of :func:`realism_stats`: ``spill_fraction`` (over
+    ``SPILL_TOLERANCE_ML``), the ``ratio`` summary of ``v_poured_ml / v_target_ml`` (trials
+    with a positive target), and the ratios themselves; ``None`` where a column is missing."""
     spilled = _meta_column(ds, "v_spilled_ml")
     spill = None
     if spilled is not None and np.isfinite(spilled).any():
