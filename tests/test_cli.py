@@ -148,15 +148,35 @@ def test_a_plugin_that_cannot_be_imported_is_a_usage_error(monkeypatch, capsys, 
     assert err.count("\n") == 1 and not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("argv", [["run", "--methods", ","], ["run", "--methods", "dmp", "--set", "dmp.n_basis=[1,"],
-                                  ["data", "generate", "--out", "x.npz", "--n-trials", "0"],
-                                  ["robustness", "--metric", "bogus"]])
-def test_usage_errors_import_no_torch(argv, tmp_path):
-    code = ("import sys; from pourbench.cli import main; rc = main(sys.argv[1:]); "
-            "sys.exit(rc if 'torch' not in sys.modules else 99)")
-    done = subprocess.run([sys.executable, "-c", code, *argv], cwd=tmp_path, capture_output=True, text=True)
-    assert done.returncode == 2, done.stderr
-    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+#: usage errors of four commands, each found before any import of torch
+USAGE_ERRORS = [["run", "--methods", ","], ["run", "--methods", "dmp", "--set", "dmp.n_basis=[1,"],
+                ["data", "generate", "--out", "x.npz", "--n-trials", "0"], ["robustness", "--metric", "bogus"]]
+
+# one fresh interpreter for the four (each start is ~2.5 s of imports): it runs main on each
+# argv in turn and reports its exit code, its stderr and whether torch is loaded after it
+_USAGE_SCRIPT = """
+import contextlib, io, json, sys
+from pourbench.cli import main
+out = []
+for argv in json.loads(sys.argv[1]):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as exc:  # argparse's own errors
+            rc = exc.code
+    out.append({"rc": rc, "stderr": err.getvalue(), "torch": "torch" in sys.modules})
+print(json.dumps(out))
+"""
+
+
+def test_usage_errors_import_no_torch(tmp_path):
+    done = subprocess.run([sys.executable, "-c", _USAGE_SCRIPT, json.dumps(USAGE_ERRORS)], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    for argv, got in zip(USAGE_ERRORS, json.loads(done.stdout), strict=True):
+        assert got["rc"] == 2 and not got["torch"], (argv, got)
+        assert got["stderr"].count("\n") == 1 and "Traceback" not in got["stderr"], (argv, got)
 
 
 def test_a_record_with_a_non_numeric_metric_is_named_and_left_out(data, tmp_path, capsys):
