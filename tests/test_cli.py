@@ -155,10 +155,11 @@ USAGE_ERRORS = [["run", "--methods", ","], ["run", "--methods", "dmp", "--set", 
 # one fresh interpreter for the four (each start is ~2.5 s of imports): it runs main on each
 # argv in turn and reports its exit code, its stderr and whether torch is loaded after it
 _USAGE_SCRIPT = """
-import contextlib, io, json, sys
+import contextlib, io, json, logging, sys
 from pourbench.cli import main
 out = []
 for argv in json.loads(sys.argv[1]):
+    logging.getLogger("pourbench").handlers.clear()  # main's handler writes to the stderr of its time
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         try:
