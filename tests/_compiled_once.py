@@ -17,6 +17,8 @@ import os
 import numpy as np
 from filelock import FileLock
 
+from pourbench.sim import Environment
+
 
 _LAB = {}
 
@@ -50,7 +52,9 @@ def _handmade(n=6, length=50):
     return PourDataset(theta, force, np.full(n, length), np.random.default_rng(0).uniform(size=(n, 8)), meta)
 
 
-class _ConstantForce:
+class _ConstantForce(Environment):
+    """A force of 1 lbf throughout."""
+
     dt = 1 / 60
 
     def __init__(self, n):

@@ -97,7 +97,6 @@ def _single_torch_thread():
     torch.set_num_threads(1)
 
 
-
 @pytest.fixture(autouse=True, scope="session")
 def _numba_kernels_compiled_once(tmp_path_factory, _single_torch_thread):
     """On a fresh clone, the two workers compile numba's kernels half each (tests/_compiled_once.py)."""
