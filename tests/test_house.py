@@ -189,6 +189,9 @@ def test_a_jobs_key_holds_only_what_changes_its_result():
     assert spec("lstm").params == {"train_frc": False, "progress": False}  # the tags' harness defaults
     assert spec("lstm", progress=True).key() == spec("lstm").key()  # a progress bar changes no result
     assert spec("dmp", env="frc").key() != spec("dmp", env="frc", preset="paper").key()  # the frc judge's preset
+    # the kernel its judge trains in (a judge trained in torch, as before, is not this one); physics keys hold none
+    assert spec("dmp", env="frc").identity()["judge_kernel"] == "compiled"
+    assert "judge_kernel" not in spec("dmp").identity()
     assert spec("dmp", n_basis=20).key() != spec("dmp").key()
 
 

@@ -128,6 +128,37 @@ def test_a_compiled_task_trains_as_the_torch_one_does():
         train_networks([NetworkTask("vel", x, y, L, "regression", 1, 1, 0, kernel="numba")], progress=False)
 
 
+
+def test_the_learned_force_trains_and_steps_in_the_kernel(small_dataset):
+    """frc, the learned environment's network, trains in the compiled kernel on the CPU (torch on
+    CUDA); its environment, stepped in the kernel, gives torch's forward of the same network
+    within 1e-5 lbf, and its error is the one torch's forward gives."""
+    from pourbench.methods import ForceModel
+    from pourbench.methods._networks import SequenceScaling
+
+    ds = small_dataset.subset(np.arange(24))
+    sc = SequenceScaling.from_dataset(ds)
+    assert ForceModel(device="cpu").task(ds, 0, sc).kernel == "compiled"
+    assert ForceModel(device="cuda").task(ds, 0, sc).kernel == "torch"
+    fm = ForceModel(preset="smoke", epochs={"frc": 3}, progress=False).fit(ds, seed=0)
+    (expected, _, _), = train_networks([ForceModel(preset="smoke", epochs={"frc": 3}).task(ds, 0, fm.scaling_)],
+                                       progress=False)
+    for (name, p), (_, q) in zip(expected.state_dict().items(), fm.net_.state_dict().items()):
+        assert torch.equal(p, q), name
+    x = torch.tensor(fm.scaling_.force_inputs(ds.padded("theta", "last"), ds.context), dtype=torch.float32)
+    with torch.no_grad():
+        by_torch = fm.net_(x)[..., 0].double().numpy() * fm.scaling_.f_std + fm.scaling_.f_mean
+    env = fm.force_env(ds.context)
+    theta = ds.padded("theta", "last")
+    stepped = np.stack([env.reset(theta[:, 0])] + [env.step(theta[:, t]) for t in range(1, 60)], axis=1)
+    np.testing.assert_allclose(stepped, by_torch[:, :60], rtol=0, atol=1e-5)
+    valid = np.arange(ds.t_max)[None, :] < ds.lengths[:, None]
+    with torch.no_grad():
+        zeros = torch.tensor(fm.scaling_.force_inputs(ds.padded("theta", "zero"), ds.context), dtype=torch.float32)
+        pf = fm.net_(zeros)[..., 0].double().numpy() * fm.scaling_.f_std + fm.scaling_.f_mean
+    torch_error = float((((pf - ds.padded("force", "zero")) ** 2 * valid).sum(1) / ds.lengths).mean())
+    assert fm.error(ds) == pytest.approx(torch_error, rel=1e-4)
+
 def _ulps(f, x, ref):
     out = np.array([f(v) for v in x], dtype=np.float64)
     exact = ref(x.astype(np.float64))

@@ -4,18 +4,22 @@
 error over its ``T_i`` steps (masked by length; zero padding as in the paper).  With it,
 any generator can be rolled out without the physics (Alg. 2 of the paper), e.g.
 ``pourbench run --env frc``.
+
+On the CPU ``frc`` trains, and the environment runs, in the compiled kernel
+(:mod:`._lstm_kernel`) as ``lstm``'s ``vel`` and ``stp`` do: the same bits on every CPU, so
+the closed loops it judges (``results/paper``) are the same on every CPU too.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from ..sim import Environment
 from ..units import DT
 from ._base import NotFittedError
+from ._lstm_kernel import KernelNet
 from ._networks import SeqNet, SequenceScaling
-from ._presets import minibatch_recipe, network_seeds, preset_epochs, preset_schedule
+from ._presets import minibatch_recipe, network_seeds, preset_epochs, preset_schedule, training_kernel
 from ._training import NetworkTask, train_networks
 
 
@@ -31,7 +35,7 @@ class ForceModel:
     hidden : int
         LSTM units (the paper: 16).
     device : str
-        Where to train (``"cpu"`` or ``"cuda"``).
+        Where to train (``"cpu"``: the compiled kernel; ``"cuda"``: torch).
     progress : bool
         Show a progress bar.
     """
@@ -51,7 +55,8 @@ class ForceModel:
         y = (train.padded("force", "zero") - sc.f_mean) / sc.f_std
         batch_trials, lr = minibatch_recipe("frc", preset_schedule(self.preset))
         return NetworkTask("frc", x, y, train.lengths, "regression", 1, preset_epochs(self.preset, self.epochs)["frc"],
-                           network_seeds(seed)["frc"], batch_trials=batch_trials, lr=lr)
+                           network_seeds(seed)["frc"], batch_trials=batch_trials, lr=lr,
+                           kernel=training_kernel(self.device))
 
     def adopt(self, net: SeqNet, log, train, scaling: SequenceScaling) -> ForceModel:
         """Take ``net`` (trained on :meth:`task`) as the fitted network."""
@@ -67,10 +72,9 @@ class ForceModel:
             raise NotFittedError("ForceModel is not fitted yet; call fit(train) first")
         sc, L = self.scaling_, data.lengths
         force0 = data.padded("force", "zero")
-        x = torch.tensor(sc.force_inputs(data.padded("theta", "zero"), data.context), dtype=torch.float32)
+        x = sc.force_inputs(data.padded("theta", "zero"), data.context).astype(np.float32)
         valid = np.arange(data.t_max)[None, :] < L[:, None]
-        with torch.no_grad():
-            pf = self.net_(x)[..., 0].numpy() * sc.f_std + sc.f_mean
+        pf = KernelNet.from_seqnet(self.net_).forward(x, L)[..., 0] * sc.f_std + sc.f_mean
         return float((((pf - force0) ** 2 * valid).sum(1) / L).mean())
 
     def fit(self, train, seed: int = 0, scaling: SequenceScaling | None = None) -> ForceModel:
@@ -88,31 +92,28 @@ class ForceModel:
 
 
 class LearnedForceEnv(Environment):
-    """Force from a trained ``frc`` network (Alg. 2's simulation) for contexts ``z``."""
+    """Force from a trained ``frc`` network (Alg. 2's simulation) for contexts ``z``, stepped
+    in the compiled kernel (the same bits on every CPU, whichever kernel trained it)."""
 
     def __init__(self, net: SeqNet, scaling: SequenceScaling, z, dt: float = DT):
         self.net = net
+        self.kernel_net = KernelNet.from_seqnet(net)
         self.scaling = scaling
         self.z = np.array(z, dtype=float, copy=True)
         self.n = self.z.shape[0]
         self.dt = dt
 
     def _x(self, theta):
-        x = self.scaling.force_inputs(np.asarray(theta, float)[:, None], self.z)[:, 0]
-        return torch.tensor(x, dtype=torch.float32)
+        return self.scaling.force_inputs(np.asarray(theta, float)[:, None], self.z)[:, 0].astype(np.float32)
 
     def _force(self, f):
-        return f[:, 0].double().numpy() * self.scaling.f_std + self.scaling.f_mean
+        return f[:, 0].astype(float) * self.scaling.f_std + self.scaling.f_mean
 
     def reset(self, theta_1):
         theta_1 = np.broadcast_to(np.asarray(theta_1, float), (self.n,))
         x = self._x(theta_1)
-        with torch.no_grad():
-            self._state = self.net.initial_state(x)
-            f, self._state = self.net.step(x, self._state)
-        return self._force(f)
+        self._state = self.kernel_net.initial_state(x)
+        return self._force(self.kernel_net.step(x, *self._state))
 
     def step(self, theta):
-        with torch.no_grad():
-            f, self._state = self.net.step(self._x(theta), self._state)
-        return self._force(f)
+        return self._force(self.kernel_net.step(self._x(theta), *self._state))

@@ -28,8 +28,8 @@ from ._learned_force import ForceModel, LearnedForceEnv
 from ._lstm_kernel import KernelNet
 from ._networks import SequenceScaling, plot_training_curves
 from ._final_rest import stop_labels
-from ._presets import (KERNELS, NETWORKS, PRESETS, RECIPE, VEL_TARGET_MSE, checkpoint_epochs, minibatch_recipe,
-                       network_seeds, preset_epochs, preset_schedule)
+from ._presets import (NETWORKS, PRESETS, RECIPE, VEL_TARGET_MSE, checkpoint_epochs, minibatch_recipe,
+                       network_seeds, preset_epochs, preset_schedule, training_kernel)
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options, Table
 
@@ -165,7 +165,7 @@ class LSTMGenerator(TrajectoryGenerator):
     def training_kernel(self) -> str:
         """How ``vel`` and ``stp`` train: the compiled kernel on the CPU (:mod:`._lstm_kernel`,
         the same bits on every CPU), torch on CUDA."""
-        return KERNELS["cuda" if str(self.device).startswith("cuda") else "cpu"]
+        return training_kernel(self.device)
 
     def _fit_teacher_forced(self, train, seed, with_frc):
         """The paper's training: vel and stp on the demonstrations (and ``_augment``'s

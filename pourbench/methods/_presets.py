@@ -29,11 +29,11 @@ MINIBATCH_TRIALS = 32  # the "minibatch" schedule's trials per step where a netw
 #: benchmarks/bench_lstm_recipe.py); stp's teacher-forced accuracy after 20 epochs is
 #: 0.993-0.994 there, within 0.15 points of the old recipe's 40 epochs (0.993-0.995) and
 #: 0.1-0.2 below its own 40.  frc (the learned environment: no job of the default run
-#: trains it) keeps the recipe its committed judges were trained with.
+#: trains it) keeps the recipe its judges were first trained with.
 MINIBATCH = {"vel": (16, 1e-2), "stp": (16, 1e-2), "frc": (MINIBATCH_TRIALS, LEARNING_RATES["minibatch"])}
 NETWORKS = ("vel", "stp", "frc")
-#: how vel and stp train, by device: the compiled kernel on the CPU (pourbench.methods._lstm_kernel),
-#: torch's nn.LSTM on CUDA; frc (the learned environment's judges) trains with torch everywhere
+#: how vel, stp and frc train, by device: the compiled kernel on the CPU
+#: (pourbench.methods._lstm_kernel: the same bits on every CPU), torch's nn.LSTM on CUDA
 KERNELS = {"cpu": "compiled", "cuda": "torch"}
 N_CHECKPOINTS = 4  # per network, evenly spaced over its epochs; the closed-loop validation picks one
 #: everything a preset's name stands for, JSON-able: the LSTM methods' ``recipe`` tag, so
@@ -51,6 +51,11 @@ def preset_epochs(preset: str, epochs: dict | None = None) -> dict:
     if unknown:
         raise ValueError(f"unknown network(s) {sorted(unknown)} in epochs; the networks are {', '.join(NETWORKS)}")
     return {**PRESETS[preset], **(epochs or {})}
+
+
+def training_kernel(device) -> str:
+    """The kernel a network trains with on ``device`` (:data:`KERNELS`)."""
+    return KERNELS["cuda" if str(device).startswith("cuda") else "cpu"]
 
 
 def minibatch_recipe(key: str, schedule: str) -> tuple[int | None, float | None]:

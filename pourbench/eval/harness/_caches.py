@@ -19,7 +19,7 @@ from ..._utils import atomic_path, atomic_write_text
 from ...data import PourDataset, load, split
 from ..metrics._dtw import dtw_matrix
 from ..metrics._outcome import has_ground_truth
-from ._judge import cache_path, validation_for
+from ._judge import JUDGE_KERNEL, cache_path, validation_for
 from ._reference import method_class
 from ._plan import JobSpec
 from ._tuning import TUNING_BUDGET, TUNING_SEED, candidates, tune
@@ -74,7 +74,7 @@ def tuned_params(spec: JobSpec, train: PourDataset, timing: dict | None = None) 
     if recipe is not None:  # what the method's fits compute, as in its job keys
         ident["recipe"] = recipe
     if spec.env != "physics":  # (the physics' key stays what it was)
-        ident["env"], ident["frc_preset"] = spec.env, spec.preset
+        ident["env"], ident["frc_preset"], ident["judge_kernel"] = spec.env, spec.preset, JUDGE_KERNEL
     ident = json.dumps(ident, sort_keys=True)
     digest = hashlib.sha256(ident.encode()).hexdigest()[:12]
     p = cache_path(spec.out_dir, f"tune-{spec.name}-{digest}", spec.split, spec.fold, spec.dataset_hash, ".json")

@@ -24,6 +24,7 @@ from filelock import FileLock
 from ..._utils import atomic_path
 from ...data import PourDataset
 from ...methods import TORCH_EXTRA, torch_available
+from ...methods._presets import training_kernel
 from ...sim import PhysicsEnv
 from ..metrics._outcome import has_ground_truth, missing_ground_truth
 from ._runconfig import UsageError
@@ -31,6 +32,10 @@ from ._tuning import Validation
 
 #: the judge's frc seed; job seeds count up from 0, so a method's own frc is never its twin
 JUDGE_SEED = 7_919_001
+#: the kernel the judges train in (they train on the CPU: the compiled kernel, the same bits
+#: on every CPU); in the keys of the jobs they judge and in their cache's name, so that a
+#: judge trained otherwise (in torch's nn.LSTM, as the judges were before) is never reused
+JUDGE_KERNEL = training_kernel("cpu")
 
 
 def resolve_env(env: str, dataset: PourDataset) -> str:
@@ -63,7 +68,7 @@ def force_model(out_dir: str | PathLike, train: PourDataset, split_name: str, fo
 
     from ...methods import ForceModel  # torch: imported only when the learned environment is asked for
 
-    p = cache_path(out_dir, f"frc-{role}-{preset}-s{seed}", split_name, fold, dataset_hash, ".joblib")
+    p = cache_path(out_dir, f"frc-{role}-{preset}-{JUDGE_KERNEL}-s{seed}", split_name, fold, dataset_hash, ".joblib")
     p.parent.mkdir(parents=True, exist_ok=True)
     with FileLock(str(p) + ".lock"):
         if p.exists():
@@ -85,7 +90,8 @@ def judge_environment(spec, train: PourDataset, test: PourDataset):
         frc = force_model(spec.out_dir, train, spec.split, spec.fold, spec.preset, spec.dataset_hash)
         # checked where it judges: its teacher-forced error on the held-out element's
         # demonstrations (as recorded), beside the error on the trials it was trained on
-        info = {"env": "frc", "frc_seed": JUDGE_SEED, "frc_preset": spec.preset, "frc_trained_on": len(train),
+        info = {"env": "frc", "frc_seed": JUDGE_SEED, "frc_preset": spec.preset, "frc_kernel": JUDGE_KERNEL,
+                "frc_trained_on": len(train),
                 "frc_training_mse_lbf2": float(frc.training_error_),
                 "frc_test_mse_lbf2": frc.error(test.recorded()), "frc_tested_on": len(test)}
         return frc.force_env(test.context), info

@@ -20,7 +20,7 @@ from pathlib import Path
 from ... import __version__
 from ...data import DEFAULT_FOLDS, PourDataError, PourDataset, default_fold, folds, split
 from ...methods import get_method, get_method_class, is_builtin, method_code_identity, registered_class
-from ._judge import JUDGE_SEED
+from ._judge import JUDGE_KERNEL, JUDGE_SEED
 from ._reference import REFERENCE, DemonstratedAgain, can_demonstrate_again, method_class
 from ._tuning import HORIZON_S, TUNING_BUDGET, candidates
 
@@ -72,8 +72,8 @@ class JobSpec:
                   "params": {k: v for k, v in self.config["params"].items() if k not in neutral}}
         ident = {"config": config, "split": self.split, "fold": list(self.fold), "seed": self.seed,
                  "env": self.env, "dataset": self.dataset_hash, "version": __version__, "horizon_s": self.horizon_s}
-        if self.env == "frc":  # the judge: its training preset and seed
-            ident["frc_preset"], ident["judge_seed"] = self.preset, JUDGE_SEED
+        if self.env == "frc":  # the judge: its training preset, seed and kernel
+            ident["frc_preset"], ident["judge_seed"], ident["judge_kernel"] = self.preset, JUDGE_SEED, JUDGE_KERNEL
         if self.tune:  # what is searched is part of what determines the result
             ident["tuning"] = {"budget": TUNING_BUDGET, "candidates": candidates(self.method, self.params)}
         recipe = method_class(self.method).get_tag("recipe")
