@@ -34,3 +34,22 @@ def test_the_human_reference_is_a_row_of_every_committed_table(committed):
     for metric in REPORT_METRICS:
         table = report.split(f"## {metric} (")[1].split("\n## ")[0]
         assert f"\n| {REFERENCE} |" in table, (name, metric)
+
+
+def test_every_split_of_the_paper_run_has_one_judge_shared_by_every_method(committed):
+    """One frc per (split, fold), shared by every method (docs/protocol.md): every record judged
+    in it names the same training and held-out errors, and the judge trained in the compiled
+    kernel.  A judge trained in torch differs by CPU: the 0.6.0 run's jobs recomputed on
+    another machine had judges of their own (two per split)."""
+    name, records = committed
+    judged = [r for r in records if r.extra.get("judge", {}).get("env") == "frc"]
+    if name != "paper":
+        assert not judged
+        return
+    judges = {}
+    for r in judged:
+        j = r.extra["judge"]
+        judges.setdefault((r.split, tuple(r.fold)), set()).add(
+            (j.get("frc_kernel"), j["frc_seed"], j["frc_training_mse_lbf2"], j["frc_test_mse_lbf2"]))
+    assert len(judges) == 7 and {r.method for r in judged} == {"lstm", "dmp", "gmr", "fpca"}
+    assert all(len(seen) == 1 and next(iter(seen))[0] == "compiled" for seen in judges.values()), judges

@@ -133,8 +133,7 @@ def test_the_learned_force_trains_and_steps_in_the_kernel(small_dataset):
     """frc, the learned environment's network, trains in the compiled kernel on the CPU (torch on
     CUDA); its environment, stepped in the kernel, gives torch's forward of the same network
     within 1e-5 lbf, and its error is the one torch's forward gives."""
-    from pourbench.methods import ForceModel
-    from pourbench.methods._networks import SequenceScaling
+    from pourbench.methods import ForceModel, SequenceScaling
 
     ds = small_dataset.subset(np.arange(24))
     sc = SequenceScaling.from_dataset(ds)
