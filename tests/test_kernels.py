@@ -88,3 +88,28 @@ def test_a_state_of_another_batch_is_refused_before_the_unchecked_kernels(mixed)
         advance(mixed, other, np.zeros(mixed.n), 1e-3)
     with pytest.raises(ValueError, match="trials"):
         sensor_force(mixed, other)
+
+
+def test_every_kind_of_caller_array_reaches_the_kernels_as_one_array_type(mixed):
+    """A scalar, a list, a read-only view and a writable array give the same results and
+    compile no kernel variant for read-only or strided arrays (on a fresh clone each variant
+    costs its compile again: 4 s for the substeps)."""
+    from numba import types
+
+    from pourbench.sim import _kernels
+
+    theta = np.full(mixed.n, 40.0)
+    readonly = np.broadcast_to(theta, (mixed.n,))
+    states = []
+    for target in (40.0, [40.0] * mixed.n, readonly, theta[::-1].copy()[::-1], theta):
+        s = PourState.initial(mixed, 5.0)
+        advance(mixed, s, 20.0, 1e-3)
+        advance_substeps(mixed, s, target, 4, 1 / 60)
+        states.append((s, sensor_force(mixed, s), sensor_force(mixed, s, readonly, target)))
+    for s, f, g in states[1:]:
+        _assert_same(states[0][0], s)
+        np.testing.assert_array_equal(states[0][1], f)
+        np.testing.assert_array_equal(states[0][2], g)
+    for kernel in (_kernels.advance_batch, _kernels.interpolated_steps, _kernels.force_batch):
+        arrays = [a for sig in kernel.signatures for a in sig if isinstance(a, types.Array)]
+        assert arrays and all(a.layout == "C" and a.mutable for a in arrays), (kernel, kernel.signatures)

@@ -217,6 +217,13 @@ def _check_batch(params: PourParams, state: PourState) -> None:
         raise ValueError(f"the state holds {state.values.shape[1]} trials, the parameters {params.n}")
 
 
+def _per_trial(x, n: int) -> np.ndarray:
+    """``x`` broadcast to ``(n,)`` as a new, writable, C-contiguous float64 array: one array
+    type for the kernels whatever the caller passed (a read-only view would compile each
+    kernel a second time, 4 s for ``interpolated_steps``, for the same arithmetic)."""
+    return np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)), dtype=float, order="C")
+
+
 def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
     """Move every cup to ``theta_new`` over ``dt`` seconds and let material flow.
 
@@ -225,7 +232,7 @@ def advance(params: PourParams, state: PourState, theta_new, dt: float) -> None:
     Compiled (:mod:`._kernels`); bit-identical to :func:`advance_numpy`, the specification.
     """
     _check_batch(params, state)
-    theta_new = np.ascontiguousarray(np.broadcast_to(np.asarray(theta_new, dtype=float), (params.n,)))
+    theta_new = _per_trial(theta_new, params.n)
     _kernels.advance_batch(theta_new, float(dt), params.any_chunked, *params.kernel_args(), state.values)
 
 
@@ -233,7 +240,7 @@ def advance_substeps(params: PourParams, state: PourState, target, substeps: int
     """``substeps`` calls of :func:`advance`, each ``dt / substeps`` long, along the straight
     line in theta from the state's angle to ``target`` (one compiled call)."""
     _check_batch(params, state)
-    target = np.ascontiguousarray(np.broadcast_to(np.asarray(target, dtype=float), (params.n,)))
+    target = _per_trial(target, params.n)
     _kernels.interpolated_steps(target, int(substeps), float(dt) / int(substeps), params.any_chunked,
                                 *params.kernel_args(), state.values)
 
@@ -304,8 +311,8 @@ def sensor_force(params: PourParams, state: PourState, omega=None, alpha=None) -
     docstring states the model.
     """
     _check_batch(params, state)
-    w = np.ascontiguousarray(np.broadcast_to(np.asarray(state.omega if omega is None else omega, float), (params.n,)))
-    a = np.ascontiguousarray(np.broadcast_to(np.asarray(state.alpha if alpha is None else alpha, float), (params.n,)))
+    w = _per_trial(state.omega if omega is None else omega, params.n)
+    a = _per_trial(state.alpha if alpha is None else alpha, params.n)
     out = np.empty((params.n, 3))
     _kernels.force_batch(params.kernel_args()[0], state.values, w, a, out)
     return out
