@@ -192,6 +192,8 @@ def test_a_jobs_key_holds_only_what_changes_its_result():
     # the kernel its judge trains in (a judge trained in torch, as before, is not this one); physics keys hold none
     assert spec("dmp", env="frc").identity()["judge_kernel"] == "compiled"
     assert "judge_kernel" not in spec("dmp").identity()
+    # lstm-robust rolls out against its own frc: that frc's kernels are in its recipe, so in its keys
+    assert spec("lstm-robust").identity()["recipe"]["frc_kernels"] == {"cpu": "compiled", "cuda": "torch"}
     assert spec("dmp", n_basis=20).key() != spec("dmp").key()
 
 

@@ -35,7 +35,7 @@ import torch
 from .. import _libm as libm
 from ..units import DT
 from ._lstm import LSTMGenerator
-from ._presets import preset_schedule
+from ._presets import KERNELS, RECIPE, preset_schedule
 from ._training import NetworkTask, train_networks
 from ._validation import Interval, Options
 
@@ -111,8 +111,11 @@ class RobustLSTMGenerator(LSTMGenerator):
     """
 
     name = "lstm-robust"
-    # its DAgger rollouts run vel in torch, and its frc is torch's
-    _tags = {"checkpoint_selection": True, "values_across_cpus": "tolerance"}
+    # its DAgger rollouts run vel in torch, against its own frc; that frc's kernel is in its
+    # recipe (its job keys moved when frc left torch for the compiled kernel; lstm's did not:
+    # no value of an lstm job reads its own frc)
+    _tags = {"checkpoint_selection": True, "values_across_cpus": "tolerance",
+             "recipe": {**RECIPE, "frc_kernels": KERNELS}}
     _parameter_constraints = {
         **LSTMGenerator._parameter_constraints, "strategy": [Options(STRATEGIES)],
         "iterations": [Interval(int, 0, 100)], "dagger_epochs": [Interval(int, 1, 100_000)],
