@@ -128,7 +128,6 @@ def test_a_compiled_task_trains_as_the_torch_one_does():
         train_networks([NetworkTask("vel", x, y, L, "regression", 1, 1, 0, kernel="numba")], progress=False)
 
 
-
 def test_the_learned_force_trains_and_steps_in_the_kernel(small_dataset):
     """frc, the learned environment's network, trains in the compiled kernel on the CPU (torch on
     CUDA); its environment, stepped in the kernel, gives torch's forward of the same network
@@ -157,6 +156,7 @@ def test_the_learned_force_trains_and_steps_in_the_kernel(small_dataset):
         pf = fm.net_(zeros)[..., 0].double().numpy() * fm.scaling_.f_std + fm.scaling_.f_mean
     torch_error = float((((pf - ds.padded("force", "zero")) ** 2 * valid).sum(1) / ds.lengths).mean())
     assert fm.error(ds) == pytest.approx(torch_error, rel=1e-4)
+
 
 def _ulps(f, x, ref):
     out = np.array([f(v) for v in x], dtype=np.float64)
