@@ -32,10 +32,12 @@ from ._tuning import Validation
 
 #: the judge's frc seed; job seeds count up from 0, so a method's own frc is never its twin
 JUDGE_SEED = 7_919_001
-#: the kernel the judges train in (they train on the CPU: the compiled kernel, the same bits
-#: on every CPU); in the keys of the jobs they judge and in their cache's name, so that a
-#: judge trained otherwise (in torch's nn.LSTM, as the judges were before) is never reused
-JUDGE_KERNEL = training_kernel("cpu")
+#: where the judges train, and so the kernel they train in (the CPU's: the compiled kernel,
+#: the same bits on every CPU); the kernel is in the keys of the jobs they judge and in their
+#: cache's name, so that a judge trained otherwise (in torch's nn.LSTM, as the judges were
+#: before) is never reused
+JUDGE_DEVICE = "cpu"
+JUDGE_KERNEL = training_kernel(JUDGE_DEVICE)
 
 
 def resolve_env(env: str, dataset: PourDataset) -> str:
@@ -76,7 +78,7 @@ def force_model(out_dir: str | PathLike, train: PourDataset, split_name: str, fo
                 return joblib.load(p)
             except Exception:
                 p.unlink()
-        model = ForceModel(preset=preset, progress=progress).fit(train.recorded(), seed=seed)
+        model = ForceModel(preset=preset, device=JUDGE_DEVICE, progress=progress).fit(train.recorded(), seed=seed)
         with atomic_path(p, suffix=".joblib") as tmp:
             joblib.dump(model, tmp)
     return model
