@@ -5,6 +5,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import pickle
+import shutil
 
 import pytest
 from filelock import FileLock
@@ -81,11 +82,21 @@ def bench_data(bench_dataset, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def reference_run(bench_data, tmp_path_factory):
-    """The uninterrupted run that interrupted ones must reproduce (mean, knn, three splits)."""
+    """The uninterrupted run that interrupted ones must reproduce (mean, knn, three splits),
+    computed once per session and shared by the workers: read it, or copy it to change it."""
     from tests.fakes import harness_run
 
-    ref = tmp_path_factory.mktemp("ref")
-    harness_run(bench_data, ref, methods=["mean", "knn"])
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        ref = tmp_path_factory.mktemp("ref")
+        harness_run(bench_data, ref, methods=["mean", "knn"])
+        return ref
+    ref = tmp_path_factory.getbasetemp().parent / "reference_run"
+    with FileLock(str(ref) + ".lock"):
+        if not ref.exists():
+            part = ref.with_name(ref.name + ".part")
+            shutil.rmtree(part, ignore_errors=True)
+            harness_run(bench_data, part, methods=["mean", "knn"])
+            part.rename(ref)
     return ref
 
 

@@ -156,6 +156,8 @@ USAGE_ERRORS = [["run", "--methods", ","], ["run", "--methods", "dmp", "--set", 
 # argv in turn and reports its exit code, its stderr and whether torch is loaded after it
 _USAGE_SCRIPT = """
 import contextlib, io, json, logging, sys
+import pourbench.eval.harness._jobs  # what a job's worker process imports first
+job = sorted(m for m in sys.modules if m.split(".")[0] in ("pourbench", "matplotlib", "seaborn", "torch"))
 from pourbench.cli import main
 out = []
 for argv in json.loads(sys.argv[1]):
@@ -167,15 +169,23 @@ for argv in json.loads(sys.argv[1]):
         except SystemExit as exc:  # argparse's own errors
             rc = exc.code
     out.append({"rc": rc, "stderr": err.getvalue(), "torch": "torch" in sys.modules})
-print(json.dumps(out))
+print(json.dumps({"job": job, "usage": out}))
 """
 
 
 def test_usage_errors_import_no_torch(tmp_path):
+    """A usage error imports no torch, and a job's worker (the same interpreter, first)
+    imports the harness, the metrics and the records, not the report, the card, the
+    figures or torch (``pourbench.eval`` imports its names on first use)."""
     done = subprocess.run([sys.executable, "-c", _USAGE_SCRIPT, json.dumps(USAGE_ERRORS)], cwd=tmp_path,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    for argv, got in zip(USAGE_ERRORS, json.loads(done.stdout), strict=True):
+    got = json.loads(done.stdout)
+    job = got["job"]
+    assert "pourbench.eval.metrics._dtw" in job and "pourbench.eval.records._records" in job, job
+    assert not [m for m in job if m.startswith(("pourbench.eval.report", "pourbench.eval.card", "matplotlib",
+                                                "seaborn", "torch"))], job
+    for argv, got in zip(USAGE_ERRORS, got["usage"], strict=True):
         assert got["rc"] == 2 and not got["torch"], (argv, got)
         assert got["stderr"].count("\n") == 1 and "Traceback" not in got["stderr"], (argv, got)
 

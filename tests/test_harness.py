@@ -39,9 +39,11 @@ def test_run_writes_summary_and_report(bench_data, tmp_path):
     assert (pivot["knn"] < pivot["mean"]).mean() >= 2 / 3
 
 
-def test_resume_skips_finished_and_recomputes_corrupt(bench_data, tmp_path):
+def test_resume_skips_finished_and_recomputes_corrupt(bench_data, reference_run, tmp_path):
+    import shutil
+
     out = tmp_path / "r"
-    _run(bench_data, out)
+    shutil.copytree(reference_run, out)  # the run _run(bench_data, out) makes
     first = (out / "summary.csv").read_text()
     files = sorted((out / "jobs").glob("*.json"))
     files[0].write_text(files[0].read_text()[:100])  # truncated
@@ -61,11 +63,10 @@ def test_failing_job_is_recorded_and_others_complete(bench_data, tmp_path, monke
     assert "wrongshape" in (tmp_path / "r" / "report.md").read_text()
 
 
-def test_dask_local_cluster_equals_local_run(bench_data, tmp_path):
-    a = _run(bench_data, tmp_path / "loky", splits=SPLITS3[:2], jobs=2)
-    b = _run(bench_data, tmp_path / "dask", splits=SPLITS3[:2], jobs=2, backend="dask")
-    assert a.ok and b.ok
-    assert (tmp_path / "loky" / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
+def test_dask_local_cluster_equals_local_run(bench_data, reference_run, tmp_path):
+    b = _run(bench_data, tmp_path / "dask", jobs=2, backend="dask")
+    assert b.ok and len(b.done) == 6
+    assert (reference_run / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
 
 
 def test_folds_with_too_few_test_trials_are_skipped_or_fail_before_work(small_dataset, tmp_path):

@@ -16,25 +16,27 @@ layer and is no longer public resolves until 0.8, with a warning (:mod:`._deprec
 
 from .._manifest import ForeignFileError, overwriting
 from . import _deprecated
-from .card._card import card_stats
-from .card._format import format_card
-from .card._plot import plot_card
-from .harness._against import against_config
-from .harness._robustness import run_robustness
-from .harness._run import RunReport, run_benchmark
-from .harness._runconfig import RunConfig, UsageError
-from .harness._runfile import build_config, read_run_file
-from .metrics._dtw import dtw, dtw_matrix
-from .metrics._outcome import outcome
-from .metrics._registry import METRICS, Metric, metric
-from .metrics._scores import histogram_scores, matrix_scores
-from .records._records import JobRecord, NewerRecordError, job_files, load_records, read_job
-from .records._selection import RecordSelection, load_comparison
-from .report._agreement import rank_agreement
-from .report._compare import Comparison, compare_results
-from .report._figures import make_figures, paper_figures
-from .report._report import report_markdown, summary_frame, write_outputs
-from .report._stats import metric_intervals, paired_tests, rank_test
+
+# public name -> module that defines it, imported on first use: a job's worker process
+# (loky, Dask) imports the harness, the metrics and the records, not the report, the card
+# or the figures (half a second of imports per worker)
+_LAZY = {
+    "card_stats": ".card._card", "format_card": ".card._format", "plot_card": ".card._plot",
+    "against_config": ".harness._against", "run_robustness": ".harness._robustness",
+    "RunReport": ".harness._run", "run_benchmark": ".harness._run",
+    "RunConfig": ".harness._runconfig", "UsageError": ".harness._runconfig",
+    "build_config": ".harness._runfile", "read_run_file": ".harness._runfile",
+    "dtw": ".metrics._dtw", "dtw_matrix": ".metrics._dtw", "outcome": ".metrics._outcome",
+    "METRICS": ".metrics._registry", "Metric": ".metrics._registry", "metric": ".metrics._registry",
+    "histogram_scores": ".metrics._scores", "matrix_scores": ".metrics._scores",
+    "JobRecord": ".records._records", "NewerRecordError": ".records._records", "job_files": ".records._records",
+    "load_records": ".records._records", "read_job": ".records._records",
+    "RecordSelection": ".records._selection", "load_comparison": ".records._selection",
+    "rank_agreement": ".report._agreement", "Comparison": ".report._compare", "compare_results": ".report._compare",
+    "make_figures": ".report._figures", "paper_figures": ".report._figures",
+    "report_markdown": ".report._report", "summary_frame": ".report._report", "write_outputs": ".report._report",
+    "metric_intervals": ".report._stats", "paired_tests": ".report._stats", "rank_test": ".report._stats",
+}
 
 __all__ = [
     # running the benchmark
@@ -53,4 +55,8 @@ __all__ = [
     "card_stats", "format_card", "plot_card",
 ]
 
-__getattr__ = _deprecated.module_getattr(__name__)
+__getattr__ = _deprecated.module_getattr(__name__, _LAZY, globals())
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

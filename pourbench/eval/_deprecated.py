@@ -91,12 +91,19 @@ def _homes(package: str) -> dict:
             for module, names in modules.items() for name in names}
 
 
-def module_getattr(package: str):
+def module_getattr(package: str, lazy: dict | None = None, namespace: dict | None = None):
     """The ``__getattr__`` of ``package`` (``pourbench.eval`` or one of its layers): a name
-    it exported in 0.6 resolves, with a warning naming its path now; any other is missing."""
+    in ``lazy`` (name -> module, relative to ``package``) is imported on first use and kept
+    in ``namespace`` (the package's globals); a name it exported in 0.6 resolves, with a
+    warning naming its path now; any other is missing."""
     homes = _homes(package)
+    lazy = lazy or {}
 
     def __getattr__(name: str):
+        if name in lazy:
+            value = getattr(importlib.import_module(lazy[name], package), name)
+            namespace[name] = value
+            return value
         if name not in homes:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         public = name in importlib.import_module(PUBLIC_PATH).__all__
