@@ -180,12 +180,12 @@ def test_usage_errors_import_no_torch(tmp_path):
     done = subprocess.run([sys.executable, "-c", _USAGE_SCRIPT, json.dumps(USAGE_ERRORS)], cwd=tmp_path,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    got = json.loads(done.stdout)
-    job = got["job"]
+    child = json.loads(done.stdout)
+    job = child["job"]
     assert "pourbench.eval.metrics._dtw" in job and "pourbench.eval.records._records" in job, job
     assert not [m for m in job if m.startswith(("pourbench.eval.report", "pourbench.eval.card", "matplotlib",
                                                 "seaborn", "torch"))], job
-    for argv, got in zip(USAGE_ERRORS, got["usage"], strict=True):
+    for argv, got in zip(USAGE_ERRORS, child["usage"], strict=True):
         assert got["rc"] == 2 and not got["torch"], (argv, got)
         assert got["stderr"].count("\n") == 1 and "Traceback" not in got["stderr"], (argv, got)
 
