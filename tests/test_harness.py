@@ -12,9 +12,11 @@ from pourbench.eval import read_job
 from tests.fakes import SPLITS3, harness_run as _run
 
 
-def test_run_writes_summary_and_report(bench_data, tmp_path):
-    rep = _run(bench_data, tmp_path / "r", figures_dir=tmp_path / "figs")
+def test_run_writes_summary_and_report(bench_data, reference_run, tmp_path):
+    rep = _run(bench_data, tmp_path / "r", figures_dir=tmp_path / "figs", jobs=2)
     assert rep.ok and len(rep.done) == 6
+    # two loky workers give what the jobs computed one after another in this process gave
+    assert (tmp_path / "r" / "summary.csv").read_text() == (reference_run / "summary.csv").read_text()
     df = pd.read_csv(tmp_path / "r" / "summary.csv")
     assert {"method", "split", "fold", "seed", "metric", "value", "unit"} <= set(df.columns)
     for m in ("w1", "w1_ratio", "jsd", "ks", "paired_dtw", "pour_error_ml", "pour_error_pct", "spill_ml",
@@ -64,6 +66,8 @@ def test_failing_job_is_recorded_and_others_complete(bench_data, tmp_path, monke
 
 
 def test_dask_local_cluster_equals_local_run(bench_data, reference_run, tmp_path):
+    """Two Dask workers give what the jobs computed one after another in this process gave
+    (two loky workers: test_run_writes_summary_and_report)."""
     b = _run(bench_data, tmp_path / "dask", jobs=2, backend="dask")
     assert b.ok and len(b.done) == 6
     assert (reference_run / "summary.csv").read_text() == (tmp_path / "dask" / "summary.csv").read_text()
