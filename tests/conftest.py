@@ -32,22 +32,37 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's own order is kept
 
 
+def _built_once(tmp_path_factory, name, build):
+    """The path ``name`` under this session's shared temporary folder, built by the first
+    pytest-xdist worker that needs it (``build(path)`` writes a file or a folder at a
+    temporary name, renamed once whole) and found built by the others."""
+    path = tmp_path_factory.getbasetemp().parent / name
+    with FileLock(str(path) + ".lock"):
+        if not path.exists():
+            part = path.with_name(name + ".part")
+            if part.is_dir():
+                shutil.rmtree(part)
+            part.unlink(missing_ok=True)
+            build(part)
+            part.rename(path)
+    return path
+
+
 def _made_once(tmp_path_factory, name, make):
     """``make()``, computed by the first pytest-xdist worker that needs it and read back by
-    the others (a pickle under this session's shared temporary folder, written whole, then
-    renamed).  Without xdist each session computes it: the parent of a lone session's temp
-    folder outlives the session, and a lab drawn by older code must never stand in."""
+    the others (a pickle, :func:`_built_once`).  Without xdist each session computes it: the
+    parent of a lone session's temp folder outlives the session, and a lab drawn by older
+    code must never stand in."""
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return make()
-    path = tmp_path_factory.getbasetemp().parent / f"{name}.pickle"
-    with FileLock(str(path) + ".lock"):
-        if path.exists():
-            return pickle.loads(path.read_bytes())
-        made = make()
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(pickle.dumps(made, protocol=pickle.HIGHEST_PROTOCOL))
-        tmp.rename(path)
-        return made
+    made = []
+
+    def build(path):
+        made.append(make())
+        path.write_bytes(pickle.dumps(made[0], protocol=pickle.HIGHEST_PROTOCOL))
+
+    path = _built_once(tmp_path_factory, f"{name}.pickle", build)
+    return made[0] if made else pickle.loads(path.read_bytes())
 
 
 @pytest.fixture(scope="session")
@@ -86,10 +101,15 @@ def reference_run(bench_data, tmp_path_factory):
     computed once per session and shared by the workers: read it, or copy it to change it."""
     from tests.fakes import harness_run
 
+    def build(path):
+        harness_run(bench_data, path, methods=["mean", "knn"])
+
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         ref = tmp_path_factory.mktemp("ref")
-        harness_run(bench_data, ref, methods=["mean", "knn"])
+        build(ref)
         return ref
+    ref = _built_once(tmp_path_factory, "reference_run", build)
+    return ref
     ref = tmp_path_factory.getbasetemp().parent / "reference_run"
     with FileLock(str(ref) + ".lock"):
         if not ref.exists():

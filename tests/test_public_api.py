@@ -60,6 +60,8 @@ def test_pourbench_eval_is_forty_names_that_the_layers_do_not_repeat():
     assert len(ALL_0_6) == 160
     assert 35 <= len(ev.__all__) <= 45 and len(set(ev.__all__)) == len(ev.__all__)
     assert set(ev.__all__) <= ALL_0_6  # a trim: no name is new
+    # each one imported on first use, but for the two of the manifest (nothing to defer)
+    assert set(ev._LAZY) == set(ev.__all__) - {"ForeignFileError", "overwriting"}
     for layer in LAYERS:
         assert importlib.import_module(f"pourbench.eval.{layer}").__all__ == []
 
