@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run results full robustness paper test lint bench figures diagnosis development docs clean torch-free
+.PHONY: setup run results full robustness paper test test-budget lint bench figures diagnosis development docs clean torch-free
 
 # The lab's draws, fixed before any run on them (issue 33): draw 0 is the reported one
 # (results/default, results/paper); phase-bc's design choices are made on DEV_LAB_SEED
@@ -59,6 +59,11 @@ torch-free:
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
+
+# make test once more, measured: wall against the 4-minute budget, CPU per test file
+# (results/bench_test_suite.md; the order tests/conftest.py's LONGEST_FIRST should keep)
+test-budget: $(STAMP)
+	$(BIN)/python benchmarks/bench_test_suite.py --out results/bench_test_suite.md
 
 # the committed figures, from the committed default run's job files
 figures: $(STAMP)

@@ -13,18 +13,19 @@ from filelock import FileLock
 from pourbench.lab import simulate_lab, synthetic_dataset
 
 
-#: the test files, longest first (seconds of one worker, measured on the 2-core machine: they
-#: start processes, train networks or draw a whole lab); the files not named, each a second or
-#: less, come after them.  ``make test`` passes ``--no-loadscope-reorder`` so that pytest-xdist
-#: hands the files out in this order, the short ones last; by default it orders them by their
-#: number of tests, and a file of four 5-second tests came last and ran alone on one core.
-LONGEST_FIRST = ("test_harness.py", "test_conformance.py", "test_reliability.py", "test_cli.py", "test_lab.py",
-                 "test_card.py", "test_interrupts.py", "test_methods_interface.py", "test_ctrl_c.py",
-                 "test_recordings.py", "test_plugin_path.py", "test_lstm_kernel.py", "test_baselines.py",
+#: the test files, longest first (seconds of one worker, measured on the 2-core machine by
+#: ``make test-budget``: they start processes, train networks or draw a whole lab); the files
+#: not named, each under a second, come after them.  ``make test`` passes
+#: ``--no-loadscope-reorder`` so that pytest-xdist hands the files out in this order, the
+#: short ones last; by default it orders them by their number of tests, and a file of four
+#: 5-second tests came last and ran alone on one core.
+LONGEST_FIRST = ("test_harness.py", "test_conformance.py", "test_reliability.py", "test_lab.py", "test_cli.py",
+                 "test_interrupts.py", "test_ctrl_c.py", "test_methods_interface.py", "test_card.py",
+                 "test_plugin_path.py", "test_recordings.py", "test_baselines.py", "test_lstm_kernel.py",
                  "test_reference.py", "test_tuning.py", "test_training.py", "test_data_validation.py",
-                 "test_phase_bc.py", "test_stats.py", "test_dmp_reference.py", "test_house.py", "test_manifest.py",
-                 "test_architecture.py", "test_cpu_independence.py", "test_committed_results.py", "test_io.py",
-                 "test_kernels.py")
+                 "test_dmp_reference.py", "test_house.py", "test_phase_bc.py", "test_manifest.py",
+                 "test_architecture.py", "test_stats.py", "test_committed_results.py", "test_cpu_independence.py",
+                 "test_kernels.py", "test_io.py", "test_cores.py", "test_one_comparison.py")
 
 
 def pytest_collection_modifyitems(config, items):
