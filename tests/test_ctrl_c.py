@@ -2,6 +2,7 @@
 a rerun gives the uninterrupted results."""
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -23,18 +24,26 @@ def test_ctrl_c_is_one_line_exit_130_and_a_rerun_gives_the_uninterrupted_results
     # SIGINT's default disposition in the child, as a shell gives a job it starts: a test
     # process that ignores SIGINT (an earlier test's library may leave it so) would pass the
     # ignore on through exec, and the run would never see the Ctrl-C
-    proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.time() + 120
     def ready():
         if when == "h1":  # before the first job: while the test-vs-test DTW matrices are computed
             return len(list((out / "cache").glob("*.npy"))) >= 1
         return len(list((out / "jobs").glob("*.json"))) >= (1 if when == "first_job" else 3)
 
-    while time.time() < deadline and not ready():
-        time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground process group
-    err = proc.communicate(timeout=60)[1]
+    # A run that finished (exit 0) before the Ctrl-C landed is not this scenario: it is run
+    # again, up to three times.  After the third job about a second is left on an idle
+    # machine (3.81 s to the exit at 4.84 s, 2026-12-24), and a polling test short of CPU can
+    # miss that (it did once at -n 3)
+    for _ in range(3):
+        shutil.rmtree(out, ignore_errors=True)
+        proc = subprocess.Popen(cmd, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        deadline = time.time() + 120
+        while time.time() < deadline and not ready():
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground process group
+        err = proc.communicate(timeout=60)[1]
+        if proc.returncode != 0:
+            break
     assert proc.returncode == 130, err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in err, err

@@ -3,6 +3,7 @@ uninterrupted results (files of their own so that pytest-xdist runs them beside 
 harness tests; Ctrl-C: test_ctrl_c.py)."""
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,8 +21,6 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "pourbench.cli", "run", "--no-reference", "--no-tune", "--methods", "mean,knn",
            "--splits", ",".join(SPLITS3), "--data", str(bench_data), "--out", str(out), "--jobs", "1", "--quiet"]
-    proc = subprocess.Popen(cmd, start_new_session=True)
-    deadline = time.time() + 120
 
     def n_jobs():
         return len(list((out / "jobs").glob("*.json")))
@@ -31,11 +30,20 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_results(bench_data, reference
             return len(list((out / "cache").glob("*.npy"))) >= 1
         return n_jobs() >= (1 if when == "first_job" else 4)
 
-    while time.time() < deadline and not ready():
-        time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert n_jobs() < 6
+    # A run that wrote its sixth job before the kill landed is not this scenario: it is run
+    # again, up to three times.  After the fourth job only 0.2 s are left on an idle machine
+    # (3.96 s to 4.17 s, 2026-12-24), and a polling test short of CPU can miss that
+    for _ in range(3):
+        shutil.rmtree(out, ignore_errors=True)
+        proc = subprocess.Popen(cmd, start_new_session=True)
+        deadline = time.time() + 120
+        while time.time() < deadline and not ready():
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        if n_jobs() < 6:
+            break
+    assert n_jobs() < 6, "three runs in a row finished before their kill landed"
     # the rerun in this process (the killed run had to be a process of its own; its rerun is
     # the same command, main's exit code, without a second interpreter's imports)
     assert main(cmd[3:]) == 0
