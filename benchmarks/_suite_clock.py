@@ -3,8 +3,9 @@ time of its process and of the subprocesses it waited for, one JSON file per pyt
 worker in ``$POURBENCH_SUITE_CLOCK``.
 
 CPU is read from ``getrusage`` around each test (setup, call and teardown), so a test's
-``children`` are the processes it started and reaped (a command-line run, pip); loky and
-Dask workers, reaped later by their pool, are counted in the whole suite's total only.
+``children`` are the processes reaped while it ran: the command-line runs and pip it
+started, and a loky pool's workers if their pool was shut down or resized during it
+(whichever tests used them).
 """
 
 import json
@@ -35,5 +36,7 @@ def pytest_sessionfinish(session):
     if folder:
         worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
         rows = {"worker": worker, "self_total": _cpu(resource.RUSAGE_SELF), "rows": _ROWS}
-        with open(os.path.join(folder, f"{worker}.json"), "w") as f:
+        path = os.path.join(folder, f"{worker}.json")
+        with open(path + ".part", "w") as f:  # whole or absent: the driver reads every *.json
             json.dump(rows, f)
+        os.replace(path + ".part", path)
