@@ -1,8 +1,10 @@
-"""Small shared helpers: seeding, atomic file writes, the allocator of a worker process."""
+"""Small shared helpers: seeding, atomic file writes, the allocator of a worker process,
+deferred imports."""
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import re
 import tempfile
@@ -108,3 +110,13 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+
+
+def import_deferred(package: str, deferred: dict, namespace: dict, name: str):
+    """PEP 562's deferred import, for the packages that defer theirs (``pourbench.methods``,
+    ``pourbench.eval``): ``name`` from the module ``deferred[name]`` (relative to
+    ``package``), kept in ``namespace`` (the package's globals) so that its next lookup is
+    a plain one."""
+    value = getattr(importlib.import_module(deferred[name], package), name)
+    namespace[name] = value
+    return value

@@ -109,16 +109,7 @@ def reference_run(bench_data, tmp_path_factory):
         ref = tmp_path_factory.mktemp("ref")
         build(ref)
         return ref
-    ref = _built_once(tmp_path_factory, "reference_run", build)
-    return ref
-    ref = tmp_path_factory.getbasetemp().parent / "reference_run"
-    with FileLock(str(ref) + ".lock"):
-        if not ref.exists():
-            part = ref.with_name(ref.name + ".part")
-            shutil.rmtree(part, ignore_errors=True)
-            harness_run(bench_data, part, methods=["mean", "knn"])
-            part.rename(ref)
-    return ref
+    return _built_once(tmp_path_factory, "reference_run", build)
 
 
 @pytest.fixture(autouse=True, scope="session")

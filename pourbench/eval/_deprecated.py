@@ -12,6 +12,8 @@ an ``__all__`` or in ``dir()``, so a star import never brings them.
 import importlib
 import warnings
 
+from .._utils import import_deferred
+
 REMOVED_IN = "0.8"
 PUBLIC_PATH = "pourbench.eval"
 
@@ -101,9 +103,7 @@ def module_getattr(package: str, lazy: dict | None = None, namespace: dict | Non
 
     def __getattr__(name: str):
         if name in lazy:
-            value = getattr(importlib.import_module(lazy[name], package), name)
-            namespace[name] = value
-            return value
+            return import_deferred(package, lazy, namespace, name)
         if name not in homes:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         public = name in importlib.import_module(PUBLIC_PATH).__all__

@@ -14,8 +14,7 @@ Importing this package does not import torch or the cores: every generator class
 resolved on first use.
 """
 
-import importlib
-
+from .._utils import import_deferred
 from ._base import (TAG_DEFAULTS, TAGS, Contexts, NotFittedError, OpenLoopGenerator, TrajectoryGenerator,
                     check_is_fitted, clone, is_fitted, tags_table)
 from ._registry import (BUILTINS, NOT_IN_DEFAULT_RUN, MethodInfo, UnknownMethodError, available_methods,
@@ -63,9 +62,7 @@ __all__ = [
 
 def __getattr__(name):
     if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
+        return import_deferred(__name__, _LAZY, globals(), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
